@@ -1,0 +1,101 @@
+"""The ``swarmpc`` command line.
+
+Each subcommand lives in :mod:`swarmpc.commands`; this module only parses arguments and maps
+errors to exit codes: 0 success, 1 a check that failed (e.g. ``verify``), 2 a user mistake
+(bad scenario, bad option; one line on stderr, no traceback), 3 missing optional dependency,
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from swarmpc.framework.errors import ConfigurationError, MissingDependencyError, PluginError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_DEPENDENCY, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+# subcommand -> "module:function" taking the parsed namespace and returning an exit code
+_COMMANDS = {
+    "check": "swarmpc.commands.scenario_cmds:cmd_check",
+    "scenario": "swarmpc.commands.scenario_cmds:cmd_scenario",
+    "plugins": "swarmpc.commands.plugins_cmd:cmd_plugins",
+    "run": "swarmpc.commands.run_cmd:cmd_run",
+    "plot": "swarmpc.commands.run_cmd:cmd_plot",
+    "animate": "swarmpc.commands.run_cmd:cmd_animate",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``swarmpc``."""
+    p = _Parser(prog="swarmpc", description="Model-predictive formation control of UAV swarms")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    c = sub.add_parser("check", help="validate a scenario file and print a summary")
+    c.add_argument("scenario", nargs="?", default=None, help="TOML file or shipped name")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+
+    s = sub.add_parser("scenario", help="list, show or generate scenarios")
+    ssub = s.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
+    ssub.add_parser("list", help="list the shipped scenarios")
+    show = ssub.add_parser("show", help="print a shipped scenario as TOML")
+    show.add_argument("name", nargs="?", default="paper")
+
+    sub.add_parser("plugins", help="list every registered plugin and where it came from")
+
+    r = sub.add_parser("run", help="run the closed loop on a scenario")
+    r.add_argument("scenario", nargs="?", default=None, help="TOML file or shipped name")
+    r.add_argument("--solver", default=None, help="solver name (default: the scenario's)")
+    r.add_argument("--seed", type=int, default=None)
+    r.add_argument("--out", default=None, help="result directory (default: runs/<scenario>)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--no-figures", action="store_true", help="skip the figures")
+
+    pl = sub.add_parser("plot", help="redraw the figures of a result directory")
+    pl.add_argument("directory")
+    pl.add_argument("--svg", action="store_true", help="also write SVG")
+
+    an = sub.add_parser("animate", help="write a GIF/MP4 of a result directory")
+    an.add_argument("directory")
+    an.add_argument("--out", default=None)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    module, func = _COMMANDS[args.command].split(":")
+    try:
+        handler = getattr(importlib.import_module(module), func)
+        return int(handler(args) or 0)
+    except ConfigurationError as exc:
+        print(f"swarmpc: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except PluginError as exc:
+        print(f"swarmpc: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except MissingDependencyError as exc:
+        print(f"swarmpc: error: {exc}", file=sys.stderr)
+        return EXIT_DEPENDENCY
+    except KeyboardInterrupt:
+        print("swarmpc: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Implementations of the ``swarmpc`` subcommands (one module per group)."""

@@ -1,0 +1,1 @@
+"""The parts every plugin plugs into (imports no plugin module by name)."""

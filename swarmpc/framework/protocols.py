@@ -1,0 +1,259 @@
+"""Plugin contracts: motion models, obstacles and solvers.
+
+A plugin is a class registered under a name (see :mod:`swarmpc.framework.registry`). The three
+bases below state what the framework calls; :mod:`swarmpc.framework.contracts` checks a plugin
+against them.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+
+class MotionModel(abc.ABC):
+    """A discrete-time motion model written once over :mod:`swarmpc.framework.mathops`.
+
+    The scalar functions ``step``, ``constraint_rows`` and ``control_box`` are static methods
+    written over the math vocabulary; the framework specialises them to numpy (batched), numba
+    (population solvers) and CasADi (IPOPT). The model's parameters travel as one float vector
+    (:meth:`parameter_vector`) so that the compiled and symbolic problems need no rebuild when a
+    parameter changes.
+
+    Class attributes
+    ----------------
+    state_names, control_names
+        Names of the state and control components, in vector order.
+    position_indices
+        Indices of x, y, z (m) in the state.
+    yaw_index
+        Index of the yaw angle psi (rad) in the state.
+    position_delay_steps
+        Number of steps after which a control first moves the position (1 for eq. 3: x(k+1)
+        depends on the state at k only). Clearance rows at earlier predicted steps are not
+        constraints (nothing can change them).
+    n_constraint_rows
+        Length of the tuple returned by :meth:`constraint_rows`.
+    """
+
+    name: ClassVar[str] = ""
+    state_names: ClassVar[tuple[str, ...]] = ()
+    control_names: ClassVar[tuple[str, ...]] = ()
+    position_indices: ClassVar[tuple[int, int, int]] = (0, 1, 2)
+    yaw_index: ClassVar[int] = 3
+    position_delay_steps: ClassVar[int] = 1
+    n_constraint_rows: ClassVar[int] = 0
+    constraint_row_names: ClassVar[tuple[str, ...]] = ()
+
+    @property
+    def n_x(self) -> int:
+        """Number of states."""
+        return len(self.state_names)
+
+    @property
+    def n_u(self) -> int:
+        """Number of controls."""
+        return len(self.control_names)
+
+    @abc.abstractmethod
+    def parameter_vector(self, dt: float) -> np.ndarray:
+        """Model parameters as the float vector ``mp`` the scalar functions read, shape (n_mp,)."""
+
+    @staticmethod
+    @abc.abstractmethod
+    def step(x, u, mp):
+        """Next state as a tuple of ``n_x`` scalars from state ``x`` (n_x,) and control ``u``."""
+
+    @staticmethod
+    @abc.abstractmethod
+    def constraint_rows(x, xn, u, mp):
+        """Constraint rows ``g <= 0`` of one step from ``x`` to ``xn`` under ``u`` (tuple)."""
+
+    @staticmethod
+    @abc.abstractmethod
+    def control_box(x, mp):
+        """Admissible control box at state ``x``: tuple ``(lo_0, hi_0, lo_1, hi_1, ...)``."""
+
+    @abc.abstractmethod
+    def hold_control(self, x: np.ndarray) -> np.ndarray:
+        """A control that holds the current state as closely as possible, shape (n_u,)."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Activation:
+    """What an obstacle contributes to one UAV's MPC problem at time k.
+
+    Decided numerically from the state at time k only (READING.md: terms are switched from the
+    state at k, not inside the prediction) and passed to the problem as parameters.
+
+    Attributes
+    ----------
+    within_detection
+        Surface distance to the obstacle is at most the detection distance d^d (m).
+    ray_distance
+        Perpendicular distance (m) from the obstacle centre / axis to the velocity ray
+        (d^ss, d^cs or d^hs of eqs. 13, 14, 18).
+    xy_term
+        ``(cx, cy, R_xy)`` of an active horizontal barrier term (eqs. 12, 14, 17), else None.
+    z_term
+        ``(z_target, weight)`` of an active altitude term (eqs. 13, 15, 18), else None.
+    mode
+        Free text for the step record: ``"off"``, ``"bypass"``, ``"leap"``, ``"avoid"``.
+    """
+
+    within_detection: bool
+    ray_distance: float
+    xy_term: tuple[float, float, float] | None = None
+    z_term: tuple[float, float] | None = None
+    mode: str = "off"
+
+    @property
+    def detected(self) -> bool:
+        """An avoidance term is on: the obstacle counts as detected for eq. 23."""
+        return self.xy_term is not None or self.z_term is not None
+
+
+class Obstacle(abc.ABC):
+    """An obstacle primitive.
+
+    Subclasses are frozen dataclasses of their geometric parameters. ``sdf`` is a static
+    method written over :mod:`swarmpc.framework.mathops` reading the float row returned by
+    :meth:`parameter_row` (width :data:`PARAM_WIDTH`); it is the one geometry used by the
+    cost, the hard clearance constraint and the reported clearance of every solver.
+
+    Class attributes
+    ----------------
+    kind
+        Registered name (``"sphere"``).
+    threat_rank
+        Priority rule 1 of section 3.3: higher ranks first (sphere 3 > hemisphere 2 >
+        cylinder 1). Plugins choose their own rank.
+    """
+
+    kind: ClassVar[str] = ""
+    threat_rank: ClassVar[int] = 0
+    PARAM_WIDTH: ClassVar[int] = 8
+
+    name: str
+
+    @classmethod
+    @abc.abstractmethod
+    def from_config(cls, table: Mapping[str, Any], path: str) -> Obstacle:
+        """Build from a scenario table; raise ConfigurationError naming ``path`` on bad input."""
+
+    @abc.abstractmethod
+    def to_config(self) -> dict[str, Any]:
+        """The scenario table that :meth:`from_config` reads back unchanged."""
+
+    @abc.abstractmethod
+    def parameter_row(self) -> np.ndarray:
+        """Geometric parameters as a float vector of width PARAM_WIDTH."""
+
+    @staticmethod
+    @abc.abstractmethod
+    def sdf(px, py, pz, prm):
+        """Signed distance (m) from the point to the surface; negative inside."""
+
+    @abc.abstractmethod
+    def activation(self, state: np.ndarray, settings: Any) -> Activation:
+        """Activation geometry at time k for a UAV in ``state`` (model state vector)."""
+
+    @abc.abstractmethod
+    def fcl_geometry(self) -> tuple[Any, np.ndarray]:
+        """An ``fcl`` collision geometry and its translation (3,) in the world frame."""
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Analytic signed distance of points (..., 3) to the surface (m), shape (...)."""
+        from swarmpc.framework.mathops import specialise
+
+        pts = np.asarray(points, dtype=float)
+        f = specialise(type(self).sdf, "numpy")
+        return np.asarray(f(pts[..., 0], pts[..., 1], pts[..., 2], self.parameter_row()))
+
+    def describe(self) -> str:
+        """One-line description for summaries and figure legends."""
+        return f"{self.kind} {self.name}"
+
+
+@dataclasses.dataclass(kw_only=True)
+class SolveResult:
+    """Outcome of one solve, with the field names of scipy's OptimizeResult.
+
+    ``fun`` and ``violation`` are always recomputed by the shared numeric problem
+    definition, whichever solver produced ``x``.
+
+    Attributes
+    ----------
+    x
+        Free decision variables (physical units), shape (n_free,).
+    U
+        Full control sequence, shape (N_m, n_u): controls of the control horizon.
+    fun
+        Total cost J = J_xy + J_z (eqs. 21-22).
+    fun_xy, fun_z
+        Horizontal and vertical parts of the cost.
+    violation
+        Sum of positive parts of the hard-constraint rows (shared definition).
+    feasible
+        ``violation <= feasibility_tolerance`` of the problem.
+    success
+        The solver reports convergence (for population solvers: a feasible answer).
+    status, message
+        Solver specific status code and text.
+    nit, nfev
+        Iterations and function evaluations.
+    wall_time
+        Wall-clock time of the solve (s).
+    fallback
+        Which documented fallback produced ``x`` (``None`` when the solver's own answer was
+        used), e.g. ``"first_feasible"``, ``"least_violation"``, ``"shifted_plan"``.
+    trajectory
+        Predicted states, shape (N_p + 1, n_x).
+    """
+
+    x: np.ndarray
+    U: np.ndarray
+    fun: float
+    fun_xy: float
+    fun_z: float
+    violation: float
+    feasible: bool
+    success: bool
+    status: int | str
+    message: str
+    nit: int
+    nfev: int
+    wall_time: float
+    fallback: str | None = None
+    trajectory: np.ndarray | None = None
+    extra: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+class Solver(abc.ABC):
+    """A solver of :class:`swarmpc.framework.problem.MPCProblem` instances.
+
+    Options are keyword-only constructor arguments with documented defaults; ``solve`` must be
+    deterministic for a given ``rng`` state and never return NaN controls.
+    """
+
+    name: ClassVar[str] = ""
+
+    @abc.abstractmethod
+    def solve(
+        self, problem: Any, warm_start: np.ndarray | None, rng: np.random.Generator
+    ) -> SolveResult:
+        """Solve ``problem`` from ``warm_start`` (full control sequence (N_m, n_u) or None)."""
+
+    def options(self) -> dict[str, Any]:
+        """The solver's options (for records and summaries)."""
+        if dataclasses.is_dataclass(self):
+            return dataclasses.asdict(self)
+        return {}
+
+
+#: signature of a factory that builds a solver from options
+SolverFactory = Callable[..., Solver]

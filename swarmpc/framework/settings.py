@@ -1,0 +1,187 @@
+"""MPC settings: the paper's parameters (Tables 7 and 8) and every reading of READING.md.
+
+Every ambiguous part of the paper is a named field here with the paper's (or READING.md's)
+default; nothing in the problem is a silent constant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+from swarmpc.framework.errors import ConfigurationError
+
+Decoupling = Literal["semi", "coupled"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MPCSettings:
+    """Parameters of the per-UAV MPC problem.
+
+    Parameters
+    ----------
+    horizon_long
+        N_p_l of eq. 23 (Table 8: 6), used when no obstacle is detected.
+    horizon_short
+        N_p_s of eq. 23. The paper's value is 3; the shipped default is 4 because with 3 and
+        hard clearance the swarm loses recursive feasibility at mountain 2 (README, "Departures
+        from the paper"). ``--set mpc.horizon_short=3`` restores the paper's setting.
+    control_horizon
+        N_m (Table 8: 3). Beyond N_m the last control is held (eq. 9, READING.md).
+    q_xy, q_z, q_xy_terminal, q_z_terminal
+        Q^xy = diag(0.1, 0.1, 15) on (e_x, e_y, e_psi [rad]), Q^z = 0.1, terminal weights the
+        same (Table 8, eqs. 10-11).
+    r_xy, r_z
+        R^xy = diag(0.001, 0.001) on (v_c, psi_c), R^z = 0.001 on z_c: the command values
+        themselves are penalised (READING.md).
+    r_obs_xy, r_obs_z
+        Basic obstacle weights r^xy = 15, r^z = 0.1 (Table 7, eqs. 12-18).
+    r_uav_xy, r_uav_z
+        UAV-UAV weights r_u^xy = 10, r_u^z = 20 (Table 7, eqs. 19-20).
+    delta_h
+        Anticipated climb per sample Delta h = 0.48 m (Table 7, eqs. 13, 18).
+    delta_lambda_max
+        Delta lambda_max = 4 m/s of the weight r_s^z = r^z (Delta h / (0.1 Delta lambda_max))^2.
+    protection_radius
+        R^p = 2 m (Table 7).
+    detection_distance
+        d^d = 105 m (Table 7), measured to the obstacle's surface.
+    decoupling
+        ``"semi"``: the paper's xy and z subproblems solved one after the other (xy first,
+        with the altitude commands of the shifted previous plan; then z with the new xy
+        plan); ``"coupled"``: all three controls jointly.
+    ray_only
+        Use the velocity ray ahead of the UAV, not the whole line, for d^ss, d^cs, d^hs and
+        z_n (READING.md). True.
+    delta_h_sign
+        ``"away_from_centre"`` (READING.md: climb above a centre below, descend below a centre
+        above) or ``"up"`` (always climb, the literal sign of eqs. 13 and 18).
+    detection_rule
+        Eq. 23's "obstacles within detection distance": ``"avoidance_term_on"`` (READING.md:
+        an obstacle within d^d whose avoidance term is on) or ``"within_distance"`` (literal).
+    leap_when_above_footprint
+        A UAV already above a finite cylinder's footprint uses the leap (z) term, eq. 16's
+        comparison being meaningless there (READING.md). True.
+    barrier_epsilon
+        The xy barrier 1/(d - R^p - R) of eqs. 12, 14, 17 and the 1/d of eqs. 19-20 are
+        continued linearly (C1) below this gap (m), so they never reward penetration and stay
+        finite (READING.md). 0.1 m.
+    cylinder_weight_min_altitude
+        Floor (m) on z_i(k) in r_c^z = r^z ((h + R^p)/z_i(k))^2 (eq. 15), which the paper leaves
+        undefined for z <= 0. 1 m.
+    uav_activation_distance
+        The UAV-UAV terms of eqs. 19-20 are on when the current distance, or the distance of
+        the UAV's nominal prediction to the higher-priority plan, is below this (m). None means
+        2 R^p (the paper).
+    intrusion_rule
+        ``"no_growth"``: required clearance = min(R^p, current clearance) (an intrusion that
+        exists at time k may not grow; READING.md's start above jungle area 1), or
+        ``"strict"``: clearance >= R^p always.
+    feasibility_tolerance
+        A plan is feasible when the summed positive part of its hard-constraint rows is at
+        most this. Shared by every solver.
+    """
+
+    horizon_long: int = 6
+    horizon_short: int = 4
+    control_horizon: int = 3
+    q_xy: tuple[float, float, float] = (0.1, 0.1, 15.0)
+    q_z: float = 0.1
+    q_xy_terminal: tuple[float, float, float] = (0.1, 0.1, 15.0)
+    q_z_terminal: float = 0.1
+    r_xy: tuple[float, float] = (0.001, 0.001)
+    r_z: float = 0.001
+    r_obs_xy: float = 15.0
+    r_obs_z: float = 0.1
+    r_uav_xy: float = 10.0
+    r_uav_z: float = 20.0
+    delta_h: float = 0.48
+    delta_lambda_max: float = 4.0
+    protection_radius: float = 2.0
+    detection_distance: float = 105.0
+    decoupling: Decoupling = "semi"
+    ray_only: bool = True
+    delta_h_sign: Literal["away_from_centre", "up"] = "away_from_centre"
+    detection_rule: Literal["avoidance_term_on", "within_distance"] = "avoidance_term_on"
+    leap_when_above_footprint: bool = True
+    barrier_epsilon: float = 0.1
+    cylinder_weight_min_altitude: float = 1.0
+    uav_activation_distance: float | None = None
+    intrusion_rule: Literal["no_growth", "strict"] = "no_growth"
+    feasibility_tolerance: float = 1e-6
+
+    def __post_init__(self) -> None:
+        def positive_int(name: str) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigurationError(f"must be a positive integer, got {v!r}", f"mpc.{name}")
+
+        for name in ("horizon_long", "horizon_short", "control_horizon"):
+            positive_int(name)
+        if self.horizon_short < 2 or self.horizon_long < 2:
+            raise ConfigurationError(
+                "prediction horizons must be at least 2 (the first predicted position is fixed "
+                "by the current state)",
+                "mpc.horizon_short" if self.horizon_short < 2 else "mpc.horizon_long",
+            )
+        if self.control_horizon > min(self.horizon_long, self.horizon_short):
+            raise ConfigurationError(
+                f"must not exceed the prediction horizons ({self.horizon_short}, "
+                f"{self.horizon_long}), got {self.control_horizon}",
+                "mpc.control_horizon",
+            )
+        for name in ("q_z", "q_z_terminal", "r_z", "r_obs_xy", "r_obs_z", "r_uav_xy", "r_uav_z"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigurationError(f"must be a finite number >= 0, got {v!r}", f"mpc.{name}")
+        for name, n in (("q_xy", 3), ("q_xy_terminal", 3), ("r_xy", 2)):
+            v = getattr(self, name)
+            if len(v) != n or not all(math.isfinite(x) and x >= 0 for x in v):
+                raise ConfigurationError(
+                    f"must be {n} finite numbers >= 0, got {list(v)!r}", f"mpc.{name}"
+                )
+        for name in (
+            "delta_h",
+            "delta_lambda_max",
+            "protection_radius",
+            "detection_distance",
+            "barrier_epsilon",
+            "cylinder_weight_min_altitude",
+            "feasibility_tolerance",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigurationError(f"must be a finite number > 0, got {v!r}", f"mpc.{name}")
+        if self.detection_distance <= self.protection_radius:
+            raise ConfigurationError(
+                "must exceed protection_radius (the paper requires d^d > R^p + R)",
+                "mpc.detection_distance",
+            )
+        choices = {
+            "decoupling": ("semi", "coupled"),
+            "delta_h_sign": ("away_from_centre", "up"),
+            "detection_rule": ("avoidance_term_on", "within_distance"),
+            "intrusion_rule": ("no_growth", "strict"),
+        }
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ConfigurationError(
+                    f"must be one of {', '.join(allowed)}, got {getattr(self, name)!r}",
+                    f"mpc.{name}",
+                )
+        u = self.uav_activation_distance
+        if u is not None and not (math.isfinite(u) and u > 0):
+            raise ConfigurationError(f"must be > 0, got {u!r}", "mpc.uav_activation_distance")
+
+    @property
+    def uav_activation(self) -> float:
+        """Distance (m) below which the UAV-UAV terms of eqs. 19-20 switch on."""
+        if self.uav_activation_distance is None:
+            return 2.0 * self.protection_radius
+        return self.uav_activation_distance
+
+    @property
+    def obstacle_z_weight(self) -> float:
+        """r_s^z = r_h^z = r^z (Delta h / (0.1 Delta lambda_max))^2 of eqs. 13 and 18."""
+        return self.r_obs_z * (self.delta_h / (0.1 * self.delta_lambda_max)) ** 2

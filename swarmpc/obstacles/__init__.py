@@ -1,0 +1,1 @@
+"""Obstacle primitives: sphere, cylinder (finite or infinite height), hemisphere."""

@@ -1,0 +1,1 @@
+"""Scenario files shipped with swarmpc (``paper.toml`` is the default)."""

@@ -1,0 +1,1 @@
+"""Solver plugins: the PIO family (PIO, CMPIO, APCMPIO), PSO and CasADi/IPOPT."""

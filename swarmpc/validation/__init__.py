@@ -1,0 +1,1 @@
+"""Validation: the same MPC instances solved by every solver, and closed-loop comparisons."""
