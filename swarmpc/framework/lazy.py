@@ -29,6 +29,5 @@ def require(module: str) -> ModuleType:
     except ImportError as exc:  # pragma: no cover - depends on the environment
         pip_name, what = _PACKAGES.get(module, (module, "this feature"))
         raise MissingDependencyError(
-            f"{what} needs the package '{pip_name}', which is not installed: "
-            f"pip install {pip_name}"
+            f"{what} needs the package '{pip_name}', which is not installed: pip install {pip_name}"
         ) from exc

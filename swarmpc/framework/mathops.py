@@ -178,9 +178,7 @@ def specialise(
     glb = dict(func.__globals__)
     glb.update(namespace(backend))
     glb.update(extra)
-    new = types.FunctionType(
-        func.__code__, glb, func.__name__, func.__defaults__, func.__closure__
-    )
+    new = types.FunctionType(func.__code__, glb, func.__name__, func.__defaults__, func.__closure__)
     new.__doc__ = func.__doc__
     new.__qualname__ = func.__qualname__
     if backend == "numba":

@@ -14,9 +14,26 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.mathops import fmax, fmin, select, specialise
-from swarmpc.framework.mathops import cos, sin  # noqa: F401  (re-bound by specialise)
+from swarmpc.framework.mathops import cos, fmax, fmin, select, sin, specialise  # noqa: F401  (re-bound by specialise)
 from swarmpc.framework.protocols import MotionModel
+
+_DEG = math.pi / 180.0
+#: scenario key -> (dataclass field, factor to SI)
+_CONFIG_KEYS: dict[str, tuple[str, float]] = {
+    "beta_v_s": ("beta_v", 1.0),
+    "beta_psi_s": ("beta_psi", 1.0),
+    "beta_z_s": ("beta_z", 1.0),
+    "beta_lambda_s": ("beta_lambda", 1.0),
+    "v_min_mps": ("v_min", 1.0),
+    "v_max_mps": ("v_max", 1.0),
+    "psi_min_deg": ("psi_min", _DEG),
+    "psi_max_deg": ("psi_max", _DEG),
+    "lambda_min_mps": ("lambda_min", 1.0),
+    "lambda_max_mps": ("lambda_max", 1.0),
+    "dv_max_mps2": ("dv_max", 1.0),
+    "dpsi_max_degps": ("dpsi_max", _DEG),
+    "dlambda_max_mps2": ("dlambda_max", 1.0),
+}
 
 # indices into the model parameter vector mp (see SemiDecoupledModel.parameter_vector)
 _TAU, _BV, _BPSI, _BZ, _BL = 0, 1, 2, 3, 4
@@ -87,7 +104,9 @@ class SemiDecoupledModel(MotionModel):
 
         for f in ("beta_v", "beta_psi", "beta_z", "beta_lambda", "dv_max", "dpsi_max"):
             if not (getattr(self, f) > 0 and math.isfinite(getattr(self, f))):
-                raise ConfigurationError(f"must be a positive finite number, got {getattr(self, f)!r}", f)
+                raise ConfigurationError(
+                    f"must be a positive finite number, got {getattr(self, f)!r}", f
+                )
         if not self.dlambda_max > 0:
             raise ConfigurationError("must be positive", "dlambda_max")
         for lo, hi in (("v_min", "v_max"), ("lambda_min", "lambda_max"), ("psi_min", "psi_max")):
@@ -97,10 +116,48 @@ class SemiDecoupledModel(MotionModel):
                 )
 
     @classmethod
-    def from_config(cls, table: Mapping[str, Any]) -> SemiDecoupledModel:
-        """Build from the ``[model]`` table of a scenario (already validated, SI units)."""
-        fields = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in table.items() if k in fields})
+    def from_config(cls, table: Mapping[str, Any], path: str = "model") -> SemiDecoupledModel:
+        """Build from the ``[model]`` table of a scenario (keys with explicit units)."""
+        from swarmpc.obstacles._common import check_keys, number
+
+        check_keys(table, set(_CONFIG_KEYS) | {"kind", "enforce_yaw_bounds"}, path)
+        kwargs: dict[str, Any] = {}
+        for key, (field, scale) in _CONFIG_KEYS.items():
+            if key in table:
+                kwargs[field] = number(table, key, path) * scale
+        if "enforce_yaw_bounds" in table:
+            v = table["enforce_yaw_bounds"]
+            if not isinstance(v, bool):
+                from swarmpc.framework.errors import ConfigurationError
+
+                raise ConfigurationError(
+                    f"must be true or false, got {v!r}", f"{path}.enforce_yaw_bounds"
+                )
+            kwargs["enforce_yaw_bounds"] = v
+        try:
+            return cls(**kwargs)
+        except Exception as exc:  # re-raise with the scenario path
+            from swarmpc.framework.errors import ConfigurationError
+
+            if isinstance(exc, ConfigurationError) and exc.path:
+                inv = {f: k for k, (f, _) in _CONFIG_KEYS.items()}
+                raise ConfigurationError(
+                    exc.reason, f"{path}.{inv.get(exc.path, exc.path)}"
+                ) from None
+            raise
+
+    def to_config(self) -> dict[str, Any]:
+        """The ``[model]`` table that :meth:`from_config` reads back unchanged."""
+        out: dict[str, Any] = {"kind": self.name}
+        for key, (field, scale) in _CONFIG_KEYS.items():
+            out[key] = getattr(self, field) / scale
+        out["enforce_yaw_bounds"] = self.enforce_yaw_bounds
+        return out
+
+    @classmethod
+    def example_state(cls) -> np.ndarray:
+        """A state inside every bound (contract tests): x, y, v, psi, z, lambda."""
+        return np.array([0.0, 0.0, 10.0, 0.5, 10.0, 0.0])
 
     def parameter_vector(self, dt: float) -> np.ndarray:
         """``mp`` = [tau, beta_v, beta_psi, beta_z, beta_lambda, v_min, v_max, psi_min, psi_max,

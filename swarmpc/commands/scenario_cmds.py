@@ -1,0 +1,84 @@
+"""``swarmpc check`` and ``swarmpc scenario list|show``.
+
+Errors are not caught here: a :class:`~swarmpc.framework.errors.ConfigurationError` reaches
+:func:`swarmpc.cli.main`, which prints it as one line and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from swarmpc.framework.errors import ConfigurationError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Validate a scenario (file path, shipped name or None for ``paper``) and print a summary.
+
+    Parameters
+    ----------
+    args
+        ``args.scenario`` (str or None) and ``args.set`` (list of ``KEY=VALUE`` overrides).
+
+    Returns
+    -------
+    int
+        0; an invalid scenario raises :class:`ConfigurationError` (exit code 2 in the CLI).
+    """
+    from swarmpc.framework.scenario import load_scenario, summary
+
+    scenario = load_scenario(getattr(args, "scenario", None), getattr(args, "set", None) or ())
+    print(summary(scenario))
+    print("ok: the scenario is valid")
+    return 0
+
+
+def _description(name: str) -> str:
+    """The ``[scenario] description`` of a shipped scenario, read without validating it."""
+    from swarmpc.framework.scenario import shipped_scenario_text
+
+    try:
+        data = tomllib.loads(shipped_scenario_text(name))
+    except (tomllib.TOMLDecodeError, ConfigurationError) as exc:
+        return f"(unreadable: {' '.join(str(exc).splitlines())})"
+    section = data.get("scenario")
+    desc = section.get("description", "") if isinstance(section, dict) else ""
+    return desc if isinstance(desc, str) else ""
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    """``scenario list``: shipped names and descriptions; ``scenario show NAME``: its TOML.
+
+    ``show`` prints the shipped file verbatim (comments included), so that
+    ``swarmpc scenario show paper > my.toml`` gives an editable copy.
+
+    Parameters
+    ----------
+    args
+        ``args.scenario_command`` (``"list"`` or ``"show"``) and, for ``show``, ``args.name``.
+
+    Returns
+    -------
+    int
+        0.
+    """
+    from swarmpc.framework.scenario import shipped_scenario_text, shipped_scenarios
+
+    command = getattr(args, "scenario_command", None)
+    if command == "list":
+        names = shipped_scenarios()
+        width = max((len(n) for n in names), default=0)
+        for name in names:
+            print(f"{name:<{width}}  {_description(name)}".rstrip())
+        return 0
+    if command == "show":
+        sys.stdout.write(shipped_scenario_text(getattr(args, "name", None) or "paper"))
+        return 0
+    raise ConfigurationError(
+        f"unknown scenario subcommand {command!r} (allowed: list, show)", "scenario"
+    )

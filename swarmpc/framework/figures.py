@@ -1,0 +1,793 @@
+"""The paper's figures (section 5, Figs. 9-20) redrawn from the files of a result directory.
+
+Only the files of the directory are read, so ``swarmpc plot DIR`` can redraw a finished run:
+
+* ``trajectory.csv`` - one row per UAV per sample (states, controls, references, solver data);
+* ``leader.csv`` - the virtual leader's states;
+* ``scenario.toml`` - the resolved scenario, read here with :mod:`tomllib` directly (obstacles,
+  Table 5 bounds, sample period, formation change times), independently of the scenario
+  validator;
+* ``summary.json`` (optional) - kept in :attr:`Result.summary`, not drawn.
+
+Every figure is a function taking a loaded :class:`Result` and returning a
+:class:`matplotlib.figure.Figure` (see :data:`FIGURES`); :func:`draw_figures` loads a directory
+and writes them all into ``DIR/figures/``. matplotlib is imported lazily, with the Agg backend.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.lazy import require
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "FIGURES",
+    "Limits",
+    "ObstacleSpec",
+    "Result",
+    "ScenarioInfo",
+    "Track",
+    "along_track_distance",
+    "draw_figures",
+    "finite_difference",
+    "load_result",
+    "obstacle_passages",
+    "plot_errors",
+    "plot_horizon",
+    "plot_rates",
+    "plot_section_view",
+    "plot_solve_time",
+    "plot_states",
+    "plot_top_view",
+    "plot_view_3d",
+    "save_figure",
+    "uav_colour",
+]
+
+TRAJECTORY_COLUMNS = (
+    "t,uav,x,y,z,v,psi,lambda,v_cmd,psi_cmd,z_cmd,x_ref,y_ref,z_ref,psi_ref,"
+    "horizon,priority,solver,status,cost,violation,solve_time_s"
+).split(",")
+LEADER_COLUMNS = ("t", "x", "y", "z", "v", "psi", "lambda")
+_TEXT_COLUMNS = ("uav", "solver", "status")
+#: UAV1..UAV6 as in the paper; further UAVs cycle through the extra colours
+UAV_COLOURS = ("purple", "tab:cyan", "blue", "red", "green", "magenta")
+_EXTRA_COLOURS = ("tab:orange", "tab:brown", "tab:olive", "tab:pink", "black", "tab:gray")
+LEADER_STYLE: dict[str, Any] = {"color": "grey", "linestyle": "--", "linewidth": 1.2}
+#: period (s) of the formation snapshots of Fig. 9
+SNAPSHOT_PERIOD = 6.0
+#: horizontal position error (m) below which a slot counts as formed (Fig. 19)
+FORMED_THRESHOLD = 1.0
+#: height (m) above the highest trajectory point where tall obstacles are clipped (Fig. 11)
+CLIP_MARGIN = 20.0
+FORMATS = ("png", "svg", "pdf")
+# Table 5 / MPCSettings defaults, used only for keys missing from scenario.toml
+_MODEL_DEFAULTS = {
+    "v_min_mps": 5.0,
+    "v_max_mps": 15.0,
+    "lambda_min_mps": -5.0,
+    "lambda_max_mps": 5.0,
+    "dv_max_mps2": 4.0,
+    "dpsi_max_degps": 10.0,
+    "dlambda_max_mps2": 4.0,
+}
+_MPC_DEFAULTS = {"horizon_long": 6, "horizon_short": 4, "protection_radius": 2.0}
+
+
+# --------------------------------------------------------------------------- loaded data
+
+
+@dataclasses.dataclass(frozen=True)
+class ObstacleSpec:
+    """Geometry of one ``[[obstacles]]`` table, as needed for drawing (SI units).
+
+    ``z`` is the centre (sphere) or base (hemisphere) altitude; ``height`` is a cylinder's
+    height (``inf`` for a thunderstorm). Plugin kinds keep whichever keys they share.
+    """
+
+    kind: str
+    name: str
+    x: float
+    y: float
+    z: float = 0.0
+    radius: float = math.nan
+    height: float = math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class Limits:
+    """Table 5 bounds and rate limits (m/s, m/s^2; ``dpsi_max`` in rad/s)."""
+
+    v_min: float
+    v_max: float
+    lambda_min: float
+    lambda_max: float
+    dv_max: float
+    dpsi_max: float
+    dlambda_max: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioInfo:
+    """What the figures need from ``scenario.toml``."""
+
+    name: str
+    dt: float
+    uav_names: tuple[str, ...]
+    obstacles: tuple[ObstacleSpec, ...]
+    limits: Limits
+    change_times: tuple[float, ...]
+    horizon_long: int
+    horizon_short: int
+    protection_radius: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Track:
+    """Time series of one UAV (or of the leader): column name -> array, sorted by time.
+
+    Numeric columns are float arrays with NaN for empty cells (the controls of the last
+    sample); ``solver`` and ``status`` are string arrays.
+    """
+
+    name: str
+    columns: Mapping[str, np.ndarray]
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        return self.columns[column]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times (s)."""
+        return self.columns["t"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Result:
+    """A loaded result directory: UAV tracks in slot order, the leader, the scenario."""
+
+    directory: Path
+    scenario: ScenarioInfo
+    uavs: tuple[Track, ...]
+    leader: Track
+    summary: Mapping[str, Any]
+
+    @property
+    def solver(self) -> str:
+        """The solver named in the trajectory (first non-empty cell), or ``""``."""
+        for track in self.uavs:
+            names = [s for s in track["solver"] if s]
+            if names:
+                return names[0]
+        return ""
+
+
+def _missing(path: Path) -> ConfigurationError:
+    return ConfigurationError("missing result file", source=str(path))
+
+
+def _read_csv(path: Path, required: Sequence[str]) -> dict[str, list[str]]:
+    """Columns of a CSV file as lists of strings; every ``required`` column must be present."""
+    if not path.is_file():
+        raise _missing(path)
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise ConfigurationError("empty file (no header)", source=str(path))
+    header = [h.strip() for h in rows[0]]
+    absent = [c for c in required if c not in header]
+    if absent:
+        raise ConfigurationError(f"missing columns {', '.join(absent)}", source=str(path))
+    body = [r for r in rows[1:] if r]
+    return {c: [r[i].strip() if i < len(r) else "" for r in body] for i, c in enumerate(header)}
+
+
+def _as_array(name: str, cells: Sequence[str], path: Path) -> np.ndarray:
+    if name in _TEXT_COLUMNS:
+        return np.array(cells, dtype=str)
+    try:
+        return np.array([float(c) if c else math.nan for c in cells], dtype=float)
+    except ValueError as exc:
+        raise ConfigurationError(f"column {name}: {exc}", source=str(path)) from exc
+
+
+def _tracks(path: Path, columns: dict[str, list[str]], key: str | None) -> dict[str, Track]:
+    """Split a table into one time-sorted :class:`Track` per value of column ``key``."""
+    arrays = {c: _as_array(c, v, path) for c, v in columns.items()}
+    keys = arrays[key] if key else np.full(len(arrays["t"]), "leader")
+    out: dict[str, Track] = {}
+    for name in dict.fromkeys(keys.tolist()):
+        idx = np.flatnonzero(keys == name)
+        idx = idx[np.argsort(arrays["t"][idx], kind="stable")]
+        cols = {c: a[idx] for c, a in arrays.items() if c != key}
+        out[name] = Track(name, cols)
+    return out
+
+
+def _scenario_info(path: Path) -> ScenarioInfo:
+    """Parse ``scenario.toml`` with tomllib (no validation beyond what drawing needs)."""
+    if not path.is_file():
+        raise _missing(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"invalid TOML: {exc}", source=str(path)) from exc
+    model = {**_MODEL_DEFAULTS, **raw.get("model", {})}
+    mpc = {**_MPC_DEFAULTS, **raw.get("mpc", {})}
+    scen = raw.get("scenario", {})
+    uavs = raw.get("uavs", [])
+    starts = sorted(float(p["t_start_s"]) for p in raw.get("formation", []) if "t_start_s" in p)
+    obstacles = []
+    for i, row in enumerate(raw.get("obstacles", [])):
+        kind = str(row.get("kind", "?"))
+        obstacles.append(
+            ObstacleSpec(
+                kind=kind,
+                name=str(row.get("name", f"{kind} {i + 1}")),
+                x=float(row.get("x_m", math.nan)),
+                y=float(row.get("y_m", math.nan)),
+                z=float(row.get("z_m", 0.0)),
+                radius=float(row.get("radius_m", math.nan)),
+                height=float(row.get("height_m", math.inf)),
+            )
+        )
+    limits = Limits(
+        v_min=float(model["v_min_mps"]),
+        v_max=float(model["v_max_mps"]),
+        lambda_min=float(model["lambda_min_mps"]),
+        lambda_max=float(model["lambda_max_mps"]),
+        dv_max=float(model["dv_max_mps2"]),
+        dpsi_max=math.radians(float(model["dpsi_max_degps"])),
+        dlambda_max=float(model["dlambda_max_mps2"]),
+    )
+    return ScenarioInfo(
+        name=str(scen.get("name", path.parent.name)),
+        dt=float(scen.get("dt_s", 0.5)),
+        uav_names=tuple(str(u.get("name", f"UAV{i + 1}")) for i, u in enumerate(uavs)),
+        obstacles=tuple(obstacles),
+        limits=limits,
+        change_times=tuple(starts[1:]),
+        horizon_long=int(mpc["horizon_long"]),
+        horizon_short=int(mpc["horizon_short"]),
+        protection_radius=float(mpc["protection_radius"]),
+    )
+
+
+def load_result(directory: str | Path) -> Result:
+    """Load ``trajectory.csv``, ``leader.csv``, ``scenario.toml`` (and ``summary.json``).
+
+    Parameters
+    ----------
+    directory
+        A result directory.
+
+    Returns
+    -------
+    Result
+        UAV tracks in slot order (the scenario's ``[[uavs]]`` order, then any other UAV in
+        file order), the leader track and the scenario data.
+
+    Raises
+    ------
+    ConfigurationError
+        A file is missing, lacks a column or holds a non-numeric value.
+    """
+    directory = Path(directory)
+    scenario = _scenario_info(directory / "scenario.toml")
+    traj_path = directory / "trajectory.csv"
+    uavs = _tracks(traj_path, _read_csv(traj_path, TRAJECTORY_COLUMNS), "uav")
+    if not uavs:
+        raise ConfigurationError("no rows", source=str(traj_path))
+    lead_path = directory / "leader.csv"
+    leader = _tracks(lead_path, _read_csv(lead_path, LEADER_COLUMNS), None)
+    if not leader:
+        raise ConfigurationError("no rows", source=str(lead_path))
+    order = [n for n in scenario.uav_names if n in uavs] + [n for n in uavs]
+    summary_path = directory / "summary.json"
+    summary = json.loads(summary_path.read_text(encoding="utf-8")) if summary_path.is_file() else {}
+    return Result(
+        directory=directory,
+        scenario=scenario,
+        uavs=tuple(uavs[n] for n in dict.fromkeys(order)),
+        leader=leader["leader"],
+        summary=summary,
+    )
+
+
+# --------------------------------------------------------------------------- computations
+
+
+def finite_difference(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward differences ``(X(k+1) - X(k)) / (t(k+1) - t(k))``, placed at ``t(k)``.
+
+    Parameters
+    ----------
+    t, values
+        Sample times (s) and values, same length K + 1.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``t[:-1]`` and the K rates.
+    """
+    t = np.asarray(t, dtype=float)
+    values = np.asarray(values, dtype=float)
+    return t[:-1], np.diff(values) / np.diff(t)
+
+
+def along_track_distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Cumulative horizontal path length (m), starting at 0."""
+    steps = np.hypot(np.diff(x), np.diff(y))
+    return np.concatenate(([0.0], np.cumsum(steps)))
+
+
+def obstacle_passages(
+    s: np.ndarray, x: np.ndarray, y: np.ndarray, obstacle: ObstacleSpec, step: float = 1.0
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Where a path passes within an obstacle's radius of its centre (horizontally).
+
+    The path is resampled every ``step`` metres of along-track distance ``s``.
+
+    Returns
+    -------
+    list of (ndarray, ndarray)
+        One ``(s_run, d_run)`` per contiguous passage: along-track distances and horizontal
+        distances to the obstacle centre (all ``< radius``). Empty when never inside.
+    """
+    if not (s[-1] > 0 and math.isfinite(obstacle.radius) and math.isfinite(obstacle.x)):
+        return []
+    fine = np.linspace(0.0, s[-1], min(20001, int(s[-1] / step) + 2))
+    d = np.hypot(np.interp(fine, s, x) - obstacle.x, np.interp(fine, s, y) - obstacle.y)
+    inside = np.concatenate(([False], d < obstacle.radius, [False])).astype(np.int8)
+    edges = np.flatnonzero(np.diff(inside))
+    return [(fine[a:b], d[a:b]) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _section_band(obstacle: ObstacleSpec, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper altitude of an obstacle's vertical section at horizontal distances d."""
+    half = np.sqrt(np.maximum(obstacle.radius**2 - d**2, 0.0))
+    if obstacle.kind == "hemisphere":
+        return np.full_like(d, obstacle.z), obstacle.z + half
+    if obstacle.kind == "sphere":
+        return obstacle.z - half, obstacle.z + half
+    return np.zeros_like(d), np.full_like(d, obstacle.height)
+
+
+# --------------------------------------------------------------------------- drawing helpers
+
+
+def _mpl() -> Any:
+    """matplotlib, imported lazily with the Agg backend."""
+    mpl = require("matplotlib")
+    mpl.use("Agg")
+    return mpl
+
+
+def _figure(figsize: tuple[float, float]) -> Any:
+    _mpl()
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize, dpi=110, layout="constrained")
+
+
+def uav_colour(index: int) -> str:
+    """Colour of the UAV in slot ``index`` (0-based), consistent across all figures."""
+    palette = UAV_COLOURS + _EXTRA_COLOURS
+    return palette[index % len(palette)]
+
+
+def _title(fig: Any, result: Result, caption: str) -> None:
+    solver = f", {result.solver}" if result.solver else ""
+    fig.suptitle(f"{caption}  ({result.scenario.name}{solver})", fontsize=11)
+
+
+def _obstacle_style(obstacle: ObstacleSpec) -> tuple[str, dict[str, Any]]:
+    """Legend label and patch style of an obstacle, by kind (and finite height)."""
+    if obstacle.kind == "cylinder" and math.isfinite(obstacle.height):
+        return "finite cylinder (jungle / mountain)", {
+            "facecolor": "yellowgreen",
+            "edgecolor": "darkolivegreen",
+            "hatch": "//",
+        }
+    if obstacle.kind == "cylinder":
+        return "infinite cylinder (thunderstorm)", {
+            "facecolor": "lightsteelblue",
+            "edgecolor": "darkslategray",
+            "hatch": "xx",
+        }
+    if obstacle.kind == "hemisphere":
+        return "hemisphere (air defence)", {"facecolor": "orange", "edgecolor": "darkorange"}
+    if obstacle.kind == "sphere":
+        return "sphere (early warning)", {"facecolor": "khaki", "edgecolor": "goldenrod"}
+    return f"{obstacle.kind}", {"facecolor": "lightgrey", "edgecolor": "dimgrey"}
+
+
+def _drawable(result: Result) -> list[ObstacleSpec]:
+    return [
+        o
+        for o in result.scenario.obstacles
+        if math.isfinite(o.x) and math.isfinite(o.y) and math.isfinite(o.radius)
+    ]
+
+
+def _obstacle_legend(obstacles: Sequence[ObstacleSpec]) -> list[Any]:
+    """Proxy patches, one per obstacle class present (for the legend)."""
+    from matplotlib.patches import Patch
+
+    styles = dict(_obstacle_style(o) for o in obstacles)
+    return [Patch(label=k, alpha=0.5, **v) for k, v in styles.items()]
+
+
+def _label(ax: Any, x: float, y: float, text: str, **kwargs: Any) -> None:
+    ax.text(
+        x,
+        y,
+        text,
+        fontsize=8,
+        ha="center",
+        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7},
+        **kwargs,
+    )
+
+
+def save_figure(fig: Any, stem: Path, formats: Sequence[str]) -> list[Path]:
+    """Write ``fig`` as ``stem.<fmt>`` for every format; returns the paths written."""
+    paths = []
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        fig.savefig(path, format=fmt)
+        paths.append(path)
+    return paths
+
+
+# --------------------------------------------------------------------------- Figs. 9-11
+
+
+def _snapshot_indices(t: np.ndarray) -> list[int]:
+    """Samples at t = 0, 6, 12, ... s and the last sample."""
+    marks = np.arange(0.0, t[-1] + 1e-9, SNAPSHOT_PERIOD)
+    idx = [int(np.argmin(np.abs(t - m))) for m in marks] + [len(t) - 1]
+    return list(dict.fromkeys(idx))
+
+
+def plot_top_view(result: Result) -> Any:
+    """Fig. 9: x-y trajectories, obstacles to scale, formation snapshots every 6 s."""
+    from matplotlib.patches import Circle
+
+    fig = _figure((9.0, 7.0))
+    ax = fig.add_subplot()
+    obstacles = _drawable(result)
+    for o in obstacles:
+        ax.add_patch(Circle((o.x, o.y), o.radius, alpha=0.5, **_obstacle_style(o)[1]))
+        _label(ax, o.x, o.y, o.name, va="center")
+    lead = result.leader
+    ax.plot(lead["x"], lead["y"], label="virtual leader", **LEADER_STYLE)
+    for i, track in enumerate(result.uavs):
+        ax.plot(track["x"], track["y"], color=uav_colour(i), lw=1.4, label=track.name)
+        ax.plot(track["x"][0], track["y"][0], "o", color=uav_colour(i), ms=4)
+    n = min(len(tr.t) for tr in result.uavs)
+    for k in _snapshot_indices(result.uavs[0].t[:n]):
+        xs = [tr["x"][k] for tr in result.uavs]
+        ys = [tr["y"][k] for tr in result.uavs]
+        ax.plot(xs + xs[:1], ys + ys[:1], "k--", lw=0.8)
+        ax.scatter(xs, ys, c=[uav_colour(i) for i in range(len(xs))], s=14, zorder=3)
+        _label(ax, max(xs), max(ys), f"{result.uavs[0].t[k]:g} s", va="bottom")
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + _obstacle_legend(obstacles), fontsize=8, loc="best")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    _title(fig, result, f"Top view; formation (dashed) every {SNAPSHOT_PERIOD:g} s")
+    return fig
+
+
+def plot_section_view(result: Result) -> Any:
+    """Fig. 10: altitude against along-track distance, obstacles where the leader passes."""
+    fig = _figure((10.0, 5.0))
+    ax = fig.add_subplot()
+    lead = result.leader
+    s_lead = along_track_distance(lead["x"], lead["y"])
+    ax.plot(s_lead, lead["z"], label="virtual leader", **LEADER_STYLE)
+    zmax = float(np.nanmax(lead["z"]))
+    for i, track in enumerate(result.uavs):
+        s = along_track_distance(track["x"], track["y"])
+        ax.plot(s, track["z"], color=uav_colour(i), lw=1.3, label=track.name)
+        zmax = max(zmax, float(np.nanmax(track["z"])))
+    bands = []
+    for o in _drawable(result):
+        for s_run, d_run in obstacle_passages(s_lead, lead["x"], lead["y"], o):
+            bands.append((o, s_run, *_section_band(o, d_run)))
+    finite = [float(np.max(up)) for _, _, _, up in bands if np.all(np.isfinite(up))]
+    top = 1.15 * max([zmax, *finite]) + 5.0
+    for o, s_run, low, up in bands:
+        style = _obstacle_style(o)[1]
+        ax.fill_between(s_run, low, np.minimum(up, top), alpha=0.45, lw=1, **style)
+        peak = min(float(np.max(up)), top)
+        _label(ax, float(np.mean(s_run)), peak if peak < top else 0.93 * top, o.name, va="bottom")
+    handles, _ = ax.get_legend_handles_labels()
+    legend = _obstacle_legend([b[0] for b in bands])
+    ax.legend(handles=handles + legend, fontsize=8, loc="upper left")
+    ax.set_ylim(min(0.0, float(np.nanmin(lead["z"])) - 5.0), top)
+    ax.set_xlim(0.0, max(float(s_lead[-1]), 1.0))
+    ax.set_xlabel("along-track distance (m) (each UAV its own; obstacles on the leader's)")
+    ax.set_ylabel("altitude z (m)")
+    ax.grid(alpha=0.3)
+    _title(fig, result, "Section view")
+    return fig
+
+
+def _surface(ax: Any, o: ObstacleSpec, ztop: float) -> float:
+    """Draw an obstacle's surface on a 3-D axes; returns the height of its label."""
+    theta = np.linspace(0.0, 2.0 * np.pi, 36)
+    if o.kind in ("hemisphere", "sphere"):
+        lo = 0.0 if o.kind == "hemisphere" else -np.pi / 2
+        phi = np.linspace(lo, np.pi / 2, 12)
+        th, ph = np.meshgrid(theta, phi)
+        xs = o.x + o.radius * np.cos(ph) * np.cos(th)
+        ys = o.y + o.radius * np.cos(ph) * np.sin(th)
+        zs = o.z + o.radius * np.sin(ph)
+        label_z = o.z + o.radius
+    else:
+        label_z = min(o.height, ztop)
+        th, zs = np.meshgrid(theta, np.array([0.0, label_z]))
+        xs = o.x + o.radius * np.cos(th)
+        ys = o.y + o.radius * np.sin(th)
+    style = _obstacle_style(o)[1]
+    ax.plot_surface(xs, ys, zs, color=style["facecolor"], alpha=0.35, lw=0.3, edgecolor="grey")
+    return label_z
+
+
+def plot_view_3d(result: Result) -> Any:
+    """Fig. 11: 3-D trajectories and obstacles (tall ones clipped above the flight)."""
+    fig = _figure((9.0, 7.0))
+    ax = fig.add_subplot(projection="3d")
+    lead = result.leader
+    ax.plot(lead["x"], lead["y"], lead["z"], label="virtual leader", **LEADER_STYLE)
+    for i, track in enumerate(result.uavs):
+        ax.plot(track["x"], track["y"], track["z"], color=uav_colour(i), label=track.name)
+    zmax = max(float(np.nanmax(tr["z"])) for tr in (*result.uavs, lead))
+    ztop = zmax + CLIP_MARGIN
+    obstacles = _drawable(result)
+    for o in obstacles:
+        ax.text(o.x, o.y, _surface(ax, o, ztop), o.name, fontsize=8, ha="center")
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + _obstacle_legend(obstacles), fontsize=8, loc="upper left")
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    ax.set_zlim(0.0, ztop)
+    ax.set_box_aspect((x1 - x0, y1 - y0, max(ztop, 0.3 * max(x1 - x0, y1 - y0))))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    _title(fig, result, f"3-D view (obstacles clipped at {ztop:.0f} m)")
+    return fig
+
+
+# --------------------------------------------------------------------------- Figs. 12-20
+
+Series = Callable[[Track], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Panel:
+    """One time-series panel: y label, per-UAV series, dashed reference lines."""
+
+    ylabel: str
+    series: Series
+    refs: tuple[tuple[float, str], ...] = ()
+    log: bool = False
+    step: bool = False
+    offset: float = 0.0
+    changes: bool = False
+
+
+def _time_figure(result: Result, caption: str, panels: Sequence[_Panel]) -> Any:
+    """Panels stacked over a shared time axis, one line per UAV, one legend for the figure."""
+    fig = _figure((9.0, 2.6 * len(panels) + 0.8))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    n = len(result.uavs)
+    for ax, panel in zip(axes, panels, strict=True):
+        for i, track in enumerate(result.uavs):
+            t, y = panel.series(track)
+            y = y + panel.offset * (i - (n - 1) / 2)
+            style = {"color": uav_colour(i), "lw": 1.2, "label": track.name}
+            if panel.step:
+                style["drawstyle"] = "steps-post"
+            ax.plot(t, y, **style)
+        for value, text in panel.refs:
+            ax.axhline(value, color="black", ls="--", lw=0.9, label=text)
+        if panel.changes:
+            for tc in result.scenario.change_times:
+                ax.axvline(tc, color="dimgrey", ls=":", lw=1.2, label="formation change")
+        if panel.log:
+            ax.set_yscale("log", nonpositive="mask")
+        ax.set_ylabel(panel.ylabel)
+        ax.grid(alpha=0.3)
+        handles, labels = ax.get_legend_handles_labels()
+        extra = {lb: h for h, lb in zip(handles, labels, strict=True) if lb not in _names(result)}
+        if extra:
+            ax.legend(extra.values(), extra.keys(), fontsize=7, loc="best")
+    axes[-1].set_xlabel("time t (s)")
+    lines = [axes[0].get_lines()[i] for i in range(n)]
+    fig.legend(lines, _names(result), loc="outside right center", fontsize=8)
+    _title(fig, result, caption)
+    return fig
+
+
+def _names(result: Result) -> list[str]:
+    return [tr.name for tr in result.uavs]
+
+
+def _column(name: str, scale: float = 1.0) -> Series:
+    return lambda tr: (tr.t, scale * tr[name])
+
+
+def _rate(name: str) -> Series:
+    return lambda tr: finite_difference(tr.t, tr[name])
+
+
+def _yaw_deg(track: Track) -> np.ndarray:
+    """Yaw in degrees, unwrapped (the file already holds it unwrapped; this is idempotent)."""
+    return np.degrees(np.unwrap(track["psi"]))
+
+
+def _bounds(lo: float, hi: float, what: str) -> tuple[tuple[float, str], ...]:
+    return ((lo, f"{what} bounds"), (hi, f"{what} bounds"))
+
+
+def plot_states(result: Result) -> Any:
+    """Figs. 12-14: horizontal speed, yaw (deg, unwrapped) and vertical speed against time."""
+    lim = result.scenario.limits
+    return _time_figure(
+        result,
+        "States (Table 5 bounds dashed)",
+        [
+            _Panel("horizontal speed v (m/s)", _column("v"), _bounds(lim.v_min, lim.v_max, "v")),
+            _Panel("yaw angle ψ (deg)", lambda tr: (tr.t, _yaw_deg(tr))),
+            _Panel(
+                "vertical speed λ (m/s)",
+                _column("lambda"),
+                _bounds(lim.lambda_min, lim.lambda_max, "λ"),
+            ),
+        ],
+    )
+
+
+def plot_rates(result: Result) -> Any:
+    """Figs. 15-17: forward-difference rates of v, psi (deg/s) and lambda, with limits."""
+    lim = result.scenario.limits
+    dpsi = math.degrees(lim.dpsi_max)
+    return _time_figure(
+        result,
+        "Rates (X(k+1) - X(k)) / dt (limits dashed)",
+        [
+            _Panel("dv/dt (m/s²)", _rate("v"), _bounds(-lim.dv_max, lim.dv_max, "dv/dt")),
+            _Panel(
+                "dψ/dt (deg/s)",
+                lambda tr: finite_difference(tr.t, _yaw_deg(tr)),
+                _bounds(-dpsi, dpsi, "dψ/dt"),
+            ),
+            _Panel(
+                "dλ/dt (m/s²)", _rate("lambda"), _bounds(-lim.dlambda_max, lim.dlambda_max, "dλ/dt")
+            ),
+        ],
+    )
+
+
+def plot_horizon(result: Result) -> Any:
+    """Fig. 18: prediction horizon N_p against time (lines offset so overlaps show)."""
+    sc = result.scenario
+    fig = _time_figure(
+        result,
+        "Prediction horizon (UAV lines offset by 0.05 for visibility)",
+        [_Panel("prediction horizon N_p", _column("horizon"), step=True, offset=0.05)],
+    )
+    ax = fig.axes[0]
+    values = [v for tr in result.uavs for v in tr["horizon"][np.isfinite(tr["horizon"])]]
+    lo = int(min([sc.horizon_short, *values]))
+    hi = int(max([sc.horizon_long, *values]))
+    ax.set_yticks(range(lo, hi + 1))
+    ax.set_ylim(lo - 0.5, hi + 0.5)
+    return fig
+
+
+def plot_errors(result: Result) -> Any:
+    """Fig. 19: horizontal and vertical position error against time, formation changes."""
+
+    def horizontal(tr: Track) -> tuple[np.ndarray, np.ndarray]:
+        return tr.t, np.hypot(tr["x"] - tr["x_ref"], tr["y"] - tr["y_ref"])
+
+    return _time_figure(
+        result,
+        "Position error with respect to the formation slot",
+        [
+            _Panel(
+                "horizontal error (m)",
+                horizontal,
+                ((FORMED_THRESHOLD, f"{FORMED_THRESHOLD:g} m formed threshold"),),
+                changes=True,
+            ),
+            _Panel(
+                "vertical error z - z_ref (m)",
+                lambda tr: (tr.t, tr["z"] - tr["z_ref"]),
+                changes=True,
+            ),
+        ],
+    )
+
+
+def plot_solve_time(result: Result) -> Any:
+    """Fig. 20: solve time per UAV per step (ms), log scale, sample period as reference."""
+    period = 1000.0 * result.scenario.dt
+    return _time_figure(
+        result,
+        "Solve time per step",
+        [
+            _Panel(
+                "solve time (ms)",
+                _column("solve_time_s", 1000.0),
+                ((period, f"sample period {period:g} ms"),),
+                log=True,
+            )
+        ],
+    )
+
+
+#: figure name (output file stem) -> drawing function
+FIGURES: dict[str, Callable[[Result], Any]] = {
+    "top_view": plot_top_view,
+    "section_view": plot_section_view,
+    "view_3d": plot_view_3d,
+    "states": plot_states,
+    "rates": plot_rates,
+    "horizon": plot_horizon,
+    "errors": plot_errors,
+    "solve_time": plot_solve_time,
+}
+
+
+def draw_figures(directory: str | Path, formats: Sequence[str] = ("png",)) -> list[Path]:
+    """Draw every figure of :data:`FIGURES` from a result directory into ``directory/figures``.
+
+    Parameters
+    ----------
+    directory
+        Result directory holding ``trajectory.csv``, ``leader.csv`` and ``scenario.toml``.
+    formats
+        File formats, among ``png``, ``svg`` and ``pdf``.
+
+    Returns
+    -------
+    list of Path
+        The files written, figure by figure, format by format.
+    """
+    fmts = [f.lower().lstrip(".") for f in formats]
+    bad = [f for f in fmts if f not in FORMATS]
+    if bad:
+        raise ConfigurationError(
+            f"unknown figure format {bad[0]!r} (allowed: {', '.join(FORMATS)})"
+        )
+    result = load_result(directory)
+    out = Path(directory) / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    for stem, draw in FIGURES.items():
+        paths += save_figure(draw(result), out / stem, fmts)
+    return paths

@@ -1,0 +1,221 @@
+"""The per-UAV MPC problem at time k as scalar code: eqs. 9-22 and the hard constraints.
+
+This module holds the one definition of the cost and the constraint rows. It is written over
+:mod:`swarmpc.framework.mathops` and specialised twice (DESIGN.md, "one problem definition,
+two consumers"): compiled by numba for the population solvers and evaluated on CasADi SX
+symbols for IPOPT. The names ``model_step``, ``model_rows``, ``model_box``, ``sdf_dispatch``
+and the layout constants below are re-bound per motion model and obstacle-kind table by
+:mod:`swarmpc.framework.problem`.
+
+Array layouts (n_* are row counts; everything SI, angles in rad):
+
+``U`` (N_m, n_u)
+    control sequence; step s >= N_m uses ``U[N_m - 1]`` (eq. 9, READING.md).
+``x0`` (n_x,)
+    state at time k.
+``ref`` (N_p + 1, 4)
+    desired x_d, y_d, z_d, psi_d at k + s (eq. 6; psi_d = leader yaw).
+``wts`` (8 + n_u,)
+    Q^xy diagonal (3), Q^z, terminal Q^xy (3), terminal Q^z, R per control (eqs. 10-11).
+``oxy`` (n_xy, 4)
+    horizontal obstacle terms: on, c_x, c_y, R^xy (eqs. 12, 14, 17).
+``oz`` (n_z, 3)
+    altitude obstacle terms: on, z target, weight (eqs. 13, 15, 18).
+``kinds`` (n_oc,), ``oc`` (n_oc, 8), ``ocm`` (n_oc, 2)
+    clearance rows: obstacle kind code, its parameter row, and (on, required clearance).
+``nbp`` (n_nb, 3 (N_p + 1)), ``nbf`` (n_nb, 3)
+    higher-priority UAV plans (x, y, z per step) and (term on, separation row on, required
+    separation) (eqs. 19-20).
+``tp`` (5,)
+    r^xy, R^p, barrier epsilon, r_u^xy, r_u^z.
+"""
+
+from __future__ import annotations
+
+from swarmpc.framework.geometry import NORM_EPS2
+from swarmpc.framework.mathops import fabs, floor, fmax, pi, select, sqrt
+
+# --- re-bound per model / obstacle-kind table (placeholders for the numpy backend) --------
+NX = 6
+NU = 3
+NROWS = 12
+IX, IY, IZ, IPSI = 0, 1, 4, 3
+U_PART = (0, 0, 1)  # 0: control enters the xy cost (R^xy), 1: the z cost (R^z)
+DELAY = 1
+
+
+def model_step(x, u, mp):  # pragma: no cover - re-bound
+    raise NotImplementedError
+
+
+def model_rows(x, xn, u, mp):  # pragma: no cover - re-bound
+    raise NotImplementedError
+
+
+def model_box(x, mp):  # pragma: no cover - re-bound
+    raise NotImplementedError
+
+
+def sdf_dispatch(kind, px, py, pz, prm):  # pragma: no cover - re-bound
+    raise NotImplementedError
+
+
+# --- the definition ------------------------------------------------------------------------
+
+
+def wrap_angle(a):
+    """Angle error wrapped to [-pi, pi) (e_psi of eq. 7, READING.md)."""
+    return a - 2.0 * pi * floor((a + pi) / (2.0 * pi))
+
+
+def safe_inv(gap, eps):
+    """1/gap for gap > eps, continued linearly (C1) below: finite, and growing with
+    penetration, so that the barriers of eqs. 12, 14, 17, 19, 20 never reward it."""
+    return select(gap > eps, 1.0 / fmax(gap, eps), (2.0 * eps - gap) / (eps * eps))
+
+
+def problem_kernel(U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nbf, tp, traj, g):
+    """Roll out eq. 9, write the constraint rows ``g <= 0`` and return (J_xy, J_z).
+
+    J_xy is eq. 21 (tracking eq. 10 + obstacle xy terms eqs. 12, 14, 17 + UAV terms eq. 19),
+    J_z is eq. 22 (tracking eq. 11 + obstacle z terms eqs. 13, 15, 18 + UAV terms eq. 20).
+    Rows: eq. 5 per step (model), obstacle clearance and UAV separation from step DELAY + 1
+    on (earlier positions are fixed by the state at k).
+    """
+    # prediction model, eq. 9
+    for i in range(NX):
+        traj[0, i] = x0[i]
+    for s in range(Np):
+        sm = s if s < Nm else Nm - 1
+        nxt = model_step(traj[s, :], U[sm, :], mp)
+        for i in range(NX):
+            traj[s + 1, i] = nxt[i]
+
+    jxy = 0.0
+    jz = 0.0
+    # tracking, eqs. 10-11 (stage s = 0 .. N_p - 1, terminal s = N_p)
+    for s in range(Np + 1):
+        o = 0 if s < Np else 4
+        ex = traj[s, IX] - ref[s, 0]
+        ey = traj[s, IY] - ref[s, 1]
+        ep = wrap_angle(traj[s, IPSI] - ref[s, 3])
+        ez = traj[s, IZ] - ref[s, 2]
+        jxy = jxy + wts[o] * ex * ex + wts[o + 1] * ey * ey + wts[o + 2] * ep * ep
+        jz = jz + wts[o + 3] * ez * ez
+    for s in range(Nm):
+        for i in range(NU):
+            term = wts[8 + i] * U[s, i] * U[s, i]
+            if U_PART[i] == 0:
+                jxy = jxy + term
+            else:
+                jz = jz + term
+
+    # obstacle terms on the OXY plane, eqs. 12, 14, 17: r^xy (d/R^xy)^2 (N_p - s)/(d - R^p - R^xy)
+    for j in range(oxy.shape[0]):
+        on = oxy[j, 0] > 0.5
+        for s in range(Np + 1):
+            dx = traj[s, IX] - oxy[j, 1]
+            dy = traj[s, IY] - oxy[j, 2]
+            d = sqrt(dx * dx + dy * dy + NORM_EPS2)
+            w = tp[0] * (d / oxy[j, 3]) * (d / oxy[j, 3])
+            term = w * (Np - s) * safe_inv(d - tp[1] - oxy[j, 3], tp[2])
+            jxy = jxy + select(on, term, 0.0)
+    # obstacle terms on the OZ axis, eqs. 13, 15, 18: r^z (N_p - s)(z_target - z)^2
+    for j in range(oz.shape[0]):
+        on = oz[j, 0] > 0.5
+        for s in range(Np + 1):
+            dz = oz[j, 1] - traj[s, IZ]
+            jz = jz + select(on, oz[j, 2] * (Np - s) * dz * dz, 0.0)
+    # UAV-UAV terms, eqs. 19-20, against the higher-priority UAVs' plans
+    for j in range(nbp.shape[0]):
+        on = nbf[j, 0] > 0.5
+        for s in range(Np + 1):
+            dx = traj[s, IX] - nbp[j, 3 * s]
+            dy = traj[s, IY] - nbp[j, 3 * s + 1]
+            dz = traj[s, IZ] - nbp[j, 3 * s + 2]
+            dxy = sqrt(dx * dx + dy * dy + NORM_EPS2)
+            jxy = jxy + select(on, tp[3] * (Np - s) * safe_inv(dxy, tp[2]), 0.0)
+            jz = jz + select(on, tp[4] * (Np - s) * safe_inv(fabs(dz), tp[2]), 0.0)
+
+    # hard constraints: eq. 5 per step, clearance, separation
+    r = 0
+    for s in range(Np):
+        sm = s if s < Nm else Nm - 1
+        rows = model_rows(traj[s, :], traj[s + 1, :], U[sm, :], mp)
+        for i in range(NROWS):
+            g[r] = rows[i]
+            r += 1
+    for j in range(oc.shape[0]):
+        for s in range(DELAY + 1, Np + 1):
+            sd = sdf_dispatch(kinds[j], traj[s, IX], traj[s, IY], traj[s, IZ], oc[j, :])
+            g[r] = select(ocm[j, 0] > 0.5, ocm[j, 1] - sd, -1.0)
+            r += 1
+    for j in range(nbp.shape[0]):
+        for s in range(DELAY + 1, Np + 1):
+            dx = traj[s, IX] - nbp[j, 3 * s]
+            dy = traj[s, IY] - nbp[j, 3 * s + 1]
+            dz = traj[s, IZ] - nbp[j, 3 * s + 2]
+            d = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
+            g[r] = select(nbf[j, 1] > 0.5, nbf[j, 2] - d, -1.0)
+            r += 1
+    return jxy, jz
+
+
+def decode(z, x0, ufix, free, Nm, mp, U, xw):
+    """Map normalised decision variables z in [0, 1]^(N_m n_free) to controls ``U`` in place.
+
+    Each free control of step s is placed in the state-dependent admissible box of the state
+    predicted at step s (READING.md, constraints): feasible by construction for eq. 5 within
+    the control horizon. Fixed controls are copied from ``ufix``.
+    """
+    for i in range(NX):
+        xw[i] = x0[i]
+    nf = free.shape[0]
+    for s in range(Nm):
+        box = model_box(xw, mp)
+        for i in range(NU):
+            U[s, i] = ufix[s, i]
+        for f in range(nf):
+            i = free[f]
+            lo = box[2 * i]
+            hi = box[2 * i + 1]
+            U[s, i] = lo + z[s * nf + f] * (hi - lo)
+        nxt = model_step(xw, U[s, :], mp)
+        for i in range(NX):
+            xw[i] = nxt[i]
+
+
+def encode(U, x0, free, Nm, mp, z, xw):
+    """Inverse of :func:`decode` (clipped to [0, 1]): normalised coordinates of ``U``."""
+    for i in range(NX):
+        xw[i] = x0[i]
+    nf = free.shape[0]
+    for s in range(Nm):
+        box = model_box(xw, mp)
+        for f in range(nf):
+            i = free[f]
+            lo = box[2 * i]
+            hi = box[2 * i + 1]
+            w = hi - lo
+            t = 0.5 if w <= 1e-12 else (U[s, i] - lo) / w
+            z[s * nf + f] = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        nxt = model_step(xw, U[s, :], mp)
+        for i in range(NX):
+            xw[i] = nxt[i]
+
+
+def member_eval(z, pa):
+    """Cost and violation of one population member (normalised coordinates), numba path.
+
+    ``pa`` is the tuple built by :meth:`swarmpc.framework.problem.MPCProblem.numba_args`.
+    """
+    x0, ufix, free, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nbf, tp, traj, g, U, xw = pa
+    decode(z, x0, ufix, free, Nm, mp, U, xw)
+    jxy, jz = problem_kernel(
+        U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nbf, tp, traj, g
+    )
+    viol = 0.0
+    for r in range(g.shape[0]):
+        if g[r] > 0.0:
+            viol += g[r]
+    return jxy + jz, viol

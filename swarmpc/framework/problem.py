@@ -1,0 +1,538 @@
+"""The MPC problem of one UAV at time k: parameters, numeric evaluation, symbolic form.
+
+:class:`MPCProblem` holds everything decided before the solve (READING.md: terms switched
+from the state at k, the horizon, the priority-ordered neighbour plans, the required
+clearances) as arrays in the layout documented in :mod:`swarmpc.framework.kernel`. It is
+evaluated by the one kernel, compiled by numba (:meth:`MPCProblem.evaluate`, population
+solvers) or traced with CasADi (:func:`symbolic_problem`, IPOPT).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from swarmpc.framework import kernel as _k
+from swarmpc.framework.mathops import specialise
+from swarmpc.framework.protocols import MotionModel, Obstacle
+
+_LOCK = threading.Lock()
+
+
+def _model_globals(model_cls: type[MotionModel], backend: str) -> dict[str, Any]:
+    ix, iy, iz = model_cls.position_indices
+    nu = len(model_cls.control_names)
+    part = getattr(model_cls, "control_parts", None)
+    if part is None:
+        part = tuple(0 if i < nu - 1 else 1 for i in range(nu))
+    return {
+        "NX": len(model_cls.state_names),
+        "NU": nu,
+        "NROWS": model_cls.n_constraint_rows,
+        "IX": ix,
+        "IY": iy,
+        "IZ": iz,
+        "IPSI": model_cls.yaw_index,
+        "U_PART": tuple(part),
+        "DELAY": model_cls.position_delay_steps,
+        "model_step": specialise(model_cls.step, backend),
+        "model_rows": specialise(model_cls.constraint_rows, backend),
+        "model_box": specialise(model_cls.control_box, backend),
+    }
+
+
+def _numba_dispatch(sdfs: Sequence[Any]) -> Any:
+    """Compile ``sdf_dispatch(kind, px, py, pz, prm)`` over a table of numba sdf functions."""
+    import numba
+
+    lines = ["def sdf_dispatch(kind, px, py, pz, prm):"]
+    for i in range(len(sdfs)):
+        lines.append(f"    if kind == {i}:\n        return _f{i}(px, py, pz, prm)")
+    lines.append("    return 1.0e30")
+    ns: dict[str, Any] = {f"_f{i}": f for i, f in enumerate(sdfs)}
+    exec(compile("\n".join(lines), "<swarmpc sdf_dispatch>", "exec"), ns)  # noqa: S102
+    return numba.njit(error_model="numpy")(ns["sdf_dispatch"])
+
+
+@dataclasses.dataclass(frozen=True)
+class CompiledKernels:
+    """The numba-compiled kernel functions for one (model, obstacle-kind table)."""
+
+    kernel: Any
+    member_eval: Any
+    decode: Any
+    encode: Any
+
+
+_NUMBA: dict[tuple, CompiledKernels] = {}
+
+
+def numba_kernels(
+    model_cls: type[MotionModel], kinds: tuple[type[Obstacle], ...]
+) -> CompiledKernels:
+    """Compiled kernels for ``model_cls`` and the obstacle-kind table ``kinds`` (cached)."""
+    key = (model_cls, kinds)
+    with _LOCK:
+        if key in _NUMBA:
+            return _NUMBA[key]
+        g = _model_globals(model_cls, "numba")
+        g["sdf_dispatch"] = _numba_dispatch([specialise(k.sdf, "numba") for k in kinds])
+        g["wrap_angle"] = specialise(_k.wrap_angle, "numba")
+        g["safe_inv"] = specialise(_k.safe_inv, "numba")
+        kern = specialise(_k.problem_kernel, "numba", g)
+        dec = specialise(_k.decode, "numba", g)
+        enc = specialise(_k.encode, "numba", g)
+        mev = specialise(_k.member_eval, "numba", {"decode": dec, "problem_kernel": kern})
+        out = CompiledKernels(kernel=kern, member_eval=mev, decode=dec, encode=enc)
+        _NUMBA[key] = out
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """Cost and constraint rows of one control sequence under the shared definition.
+
+    Attributes
+    ----------
+    cost, cost_xy, cost_z
+        J = J_xy + J_z (eqs. 21-22).
+    rows
+        Constraint rows g (n_rows,), feasible when every row is <= 0.
+    violation
+        Sum of the positive parts of ``rows``.
+    feasible
+        ``violation <= feasibility_tolerance``.
+    trajectory
+        Predicted states (N_p + 1, n_x).
+    """
+
+    cost: float
+    cost_xy: float
+    cost_z: float
+    rows: np.ndarray
+    violation: float
+    feasible: bool
+    trajectory: np.ndarray
+
+
+class MPCProblem:
+    """One UAV's MPC problem at time k (eqs. 9-22 with the hard constraints).
+
+    Parameters
+    ----------
+    model
+        The motion model (its parameter vector is evaluated at ``dt``).
+    dt
+        Sample period tau (s).
+    x0
+        State at time k, shape (n_x,).
+    ref
+        Desired x, y, z, psi over the horizon, shape (N_p + 1, 4).
+    horizon
+        Prediction horizon N_p.
+    control_horizon
+        N_m.
+    free
+        Indices of the controls that are decision variables (``(0, 1)`` for the xy
+        subproblem, ``(2,)`` for z, all for the coupled problem).
+    ufix
+        Control sequence (N_m, n_u) supplying the non-free controls.
+    weights
+        ``wts`` of the kernel layout, shape (8 + n_u,).
+    term_params
+        ``tp`` = r^xy, R^p, barrier epsilon, r_u^xy, r_u^z.
+    obstacles
+        Obstacles whose clearance is constrained, each with its required clearance and
+        whether its row is on; their kinds index ``kind_table``.
+    kind_table
+        Obstacle classes in dispatch order (shared by every problem of a run).
+    xy_terms, z_terms
+        Active obstacle terms: rows (c_x, c_y, R^xy) and (z target, weight).
+    neighbours
+        Higher-priority plans, shape (n_nb, N_p + 1, 3) (m).
+    neighbour_flags
+        (term on, separation row on, required separation) per neighbour, shape (n_nb, 3).
+    feasibility_tolerance
+        Shared feasibility tolerance.
+    """
+
+    def __init__(
+        self,
+        *,
+        model: MotionModel,
+        dt: float,
+        x0: np.ndarray,
+        ref: np.ndarray,
+        horizon: int,
+        control_horizon: int,
+        free: Sequence[int],
+        ufix: np.ndarray,
+        weights: np.ndarray,
+        term_params: np.ndarray,
+        kind_table: tuple[type[Obstacle], ...],
+        clearance_kinds: Sequence[int] = (),
+        clearance_params: np.ndarray | None = None,
+        clearance_flags: np.ndarray | None = None,
+        xy_terms: np.ndarray | None = None,
+        z_terms: np.ndarray | None = None,
+        neighbours: np.ndarray | None = None,
+        neighbour_flags: np.ndarray | None = None,
+        feasibility_tolerance: float = 1e-6,
+    ) -> None:
+        self.model = model
+        self.dt = float(dt)
+        self.horizon = int(horizon)
+        self.control_horizon = int(control_horizon)
+        self.n_x = model.n_x
+        self.n_u = model.n_u
+        self.free = np.asarray(free, dtype=np.int64)
+        self.x0 = np.ascontiguousarray(x0, dtype=float)
+        self.ref = np.ascontiguousarray(ref, dtype=float)
+        self.ufix = np.ascontiguousarray(ufix, dtype=float).reshape(self.control_horizon, self.n_u)
+        self.weights = np.ascontiguousarray(weights, dtype=float)
+        self.mp = model.parameter_vector(self.dt)
+        self.term_params = np.ascontiguousarray(term_params, dtype=float)
+        self.kind_table = tuple(kind_table)
+        n = len(clearance_kinds)
+        self.clearance_kinds = np.asarray(clearance_kinds, dtype=np.int64).reshape(n)
+        self.clearance_params = _rows(clearance_params, n, Obstacle.PARAM_WIDTH)
+        self.clearance_flags = _rows(clearance_flags, n, 2)
+        xy = _rows(xy_terms, None, 3)
+        self.oxy = np.column_stack([np.ones(len(xy)), xy]) if len(xy) else np.zeros((0, 4))
+        zt = _rows(z_terms, None, 2)
+        self.oz = np.column_stack([np.ones(len(zt)), zt]) if len(zt) else np.zeros((0, 3))
+        if neighbours is None or len(neighbours) == 0:
+            self.nbp = np.zeros((0, 3 * (self.horizon + 1)))
+            self.nbf = np.zeros((0, 3))
+        else:
+            nb = np.asarray(neighbours, dtype=float)
+            self.nbp = np.ascontiguousarray(nb.reshape(nb.shape[0], 3 * (self.horizon + 1)))
+            self.nbf = _rows(neighbour_flags, nb.shape[0], 3)
+        self.feasibility_tolerance = float(feasibility_tolerance)
+        if self.ref.shape != (self.horizon + 1, 4):
+            raise ValueError(f"ref must have shape ({self.horizon + 1}, 4), got {self.ref.shape}")
+        # row count of kernel.problem_kernel: eq. 5 rows per step, then clearance and
+        # separation rows from step DELAY + 1 on
+        self.n_rows = self.horizon * model.n_constraint_rows + (n + len(self.nbp)) * max(
+            self.horizon - model.position_delay_steps, 0
+        )
+        self._pa: tuple | None = None
+
+    # --- sizes -------------------------------------------------------------------------
+    @property
+    def n_free(self) -> int:
+        """Number of decision variables N_m * len(free)."""
+        return self.control_horizon * len(self.free)
+
+    @property
+    def kernels(self) -> CompiledKernels:
+        """The compiled numba kernels of this problem's model and kind table."""
+        return numba_kernels(type(self.model), self.kind_table)
+
+    def numba_args(self) -> tuple:
+        """The argument tuple ``pa`` of :func:`swarmpc.framework.kernel.member_eval`."""
+        if self._pa is None:
+            self._pa = (
+                self.x0,
+                self.ufix,
+                self.free,
+                self.ref,
+                self.horizon,
+                self.control_horizon,
+                self.weights,
+                self.mp,
+                self.oxy,
+                self.oz,
+                self.clearance_kinds,
+                self.clearance_params,
+                self.clearance_flags,
+                self.nbp,
+                self.nbf,
+                self.term_params,
+                np.zeros((self.horizon + 1, self.n_x)),
+                np.zeros(self.n_rows),
+                np.zeros((self.control_horizon, self.n_u)),
+                np.zeros(self.n_x),
+            )
+        return self._pa
+
+    # --- numeric evaluation (the shared definition) -----------------------------------
+    def evaluate(self, U: np.ndarray) -> Evaluation:
+        """Cost, rows and violation of the control sequence ``U`` (N_m, n_u)."""
+        U = np.ascontiguousarray(U, dtype=float).reshape(self.control_horizon, self.n_u)
+        traj = np.zeros((self.horizon + 1, self.n_x))
+        g = np.zeros(self.n_rows)
+        if not np.all(np.isfinite(U)):
+            return Evaluation(
+                np.inf, np.inf, np.inf, np.full(self.n_rows, np.inf), np.inf, False, traj * np.nan
+            )
+        jxy, jz = self.kernels.kernel(
+            U,
+            self.x0,
+            self.ref,
+            self.horizon,
+            self.control_horizon,
+            self.weights,
+            self.mp,
+            self.oxy,
+            self.oz,
+            self.clearance_kinds,
+            self.clearance_params,
+            self.clearance_flags,
+            self.nbp,
+            self.nbf,
+            self.term_params,
+            traj,
+            g,
+        )
+        viol = float(np.sum(np.maximum(g, 0.0)))
+        return Evaluation(
+            cost=float(jxy + jz),
+            cost_xy=float(jxy),
+            cost_z=float(jz),
+            rows=g,
+            violation=viol,
+            feasible=viol <= self.feasibility_tolerance,
+            trajectory=traj,
+        )
+
+    def full_controls(self, x: np.ndarray) -> np.ndarray:
+        """Control sequence (N_m, n_u) from free decision variables ``x`` (n_free,)."""
+        U = self.ufix.copy()
+        U[:, self.free] = np.asarray(x, dtype=float).reshape(self.control_horizon, len(self.free))
+        return U
+
+    def free_part(self, U: np.ndarray) -> np.ndarray:
+        """Free decision variables (n_free,) of a control sequence (N_m, n_u)."""
+        return np.asarray(U, dtype=float)[:, self.free].reshape(-1).copy()
+
+    def decode(self, z: np.ndarray) -> np.ndarray:
+        """Control sequence from normalised coordinates ``z`` (n_free,) in [0, 1]."""
+        U = np.zeros((self.control_horizon, self.n_u))
+        self.kernels.decode(
+            np.ascontiguousarray(z, dtype=float),
+            self.x0,
+            self.ufix,
+            self.free,
+            self.control_horizon,
+            self.mp,
+            U,
+            np.zeros(self.n_x),
+        )
+        return U
+
+    def encode(self, U: np.ndarray) -> np.ndarray:
+        """Normalised coordinates (n_free,) of a control sequence (clipped to the box)."""
+        z = np.zeros(self.n_free)
+        self.kernels.encode(
+            np.ascontiguousarray(U, dtype=float),
+            self.x0,
+            self.free,
+            self.control_horizon,
+            self.mp,
+            z,
+            np.zeros(self.n_x),
+        )
+        return z
+
+    def hold_plan(self) -> np.ndarray:
+        """Hold-the-current-state control sequence with this problem's fixed controls."""
+        U = self.ufix.copy()
+        hold = self.model.hold_control(self.x0)
+        U[:, self.free] = hold[self.free]
+        return U
+
+    # --- symbolic structure -------------------------------------------------------------
+    def structure_key(self) -> tuple:
+        """What a symbolic solver is built for: model, horizons, free controls, row layout."""
+        return (
+            type(self.model),
+            self.kind_table,
+            self.horizon,
+            self.control_horizon,
+            tuple(int(i) for i in self.free),
+            tuple(int(k) for k in self.clearance_kinds),
+            len(self.oxy),
+            len(self.oz),
+            len(self.nbp),
+        )
+
+    def parameter_vector(self) -> np.ndarray:
+        """All numeric parameters, flattened row-major in the order of :func:`symbolic_problem`."""
+        parts = [
+            self.x0,
+            self.ufix,
+            self.ref,
+            self.weights,
+            self.mp,
+            self.oxy,
+            self.oz,
+            self.clearance_params,
+            self.clearance_flags,
+            self.nbp,
+            self.nbf,
+            self.term_params,
+        ]
+        return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
+
+
+def _rows(a: np.ndarray | None, n: int | None, width: int) -> np.ndarray:
+    if a is None:
+        return np.zeros((0 if n is None else n, width))
+    out = np.ascontiguousarray(a, dtype=float)
+    if out.size == 0:
+        return np.zeros((0 if n is None else n, width))
+    return out.reshape(-1, width)
+
+
+@dataclasses.dataclass(frozen=True)
+class SymbolicProblem:
+    """CasADi form of a problem structure: decision ``x``, parameters ``p``, objective,
+    rows ``g <= 0`` (all SX), and the cost parts."""
+
+    x: Any
+    p: Any
+    f: Any
+    f_xy: Any
+    f_z: Any
+    g: Any
+    n_rows: int
+
+
+_SYMBOLIC: dict[tuple, SymbolicProblem] = {}
+
+
+def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
+    """The CasADi SX expression of ``problem``'s structure (cached per structure key).
+
+    The same kernel source as the numeric path, evaluated on SX symbols; every number that
+    changes from one time step to the next is a parameter.
+    """
+    key = problem.structure_key()
+    with _LOCK:
+        if key in _SYMBOLIC:
+            return _SYMBOLIC[key]
+    from swarmpc.framework.lazy import require
+
+    ca = require("casadi")
+    model_cls = type(problem.model)
+    g_ns = _model_globals(model_cls, "casadi")
+    sdfs = [specialise(k.sdf, "casadi") for k in problem.kind_table]
+    g_ns["sdf_dispatch"] = lambda kind, px, py, pz, prm: sdfs[kind](px, py, pz, prm)
+    g_ns["wrap_angle"] = specialise(_k.wrap_angle, "casadi")
+    g_ns["safe_inv"] = specialise(_k.safe_inv, "casadi")
+    kern = specialise(_k.problem_kernel, "casadi", g_ns)
+
+    Np, Nm, nu, nx = problem.horizon, problem.control_horizon, problem.n_u, problem.n_x
+    free = [int(i) for i in problem.free]
+    shapes = [
+        ("x0", (nx,)),
+        ("ufix", (Nm, nu)),
+        ("ref", (Np + 1, 4)),
+        ("wts", problem.weights.shape),
+        ("mp", problem.mp.shape),
+        ("oxy", problem.oxy.shape),
+        ("oz", problem.oz.shape),
+        ("oc", problem.clearance_params.shape),
+        ("ocm", problem.clearance_flags.shape),
+        ("nbp", problem.nbp.shape),
+        ("nbf", problem.nbf.shape),
+        ("tp", problem.term_params.shape),
+    ]
+    total = sum(int(np.prod(s)) for _, s in shapes)
+    p = ca.SX.sym("p", total)
+    mats: dict[str, Any] = {}
+    off = 0
+    for name, shape in shapes:
+        size = int(np.prod(shape))
+        rows = shape[0] if len(shape) == 2 else size
+        cols = shape[1] if len(shape) == 2 else 1
+        m = ca.SX.zeros(rows, cols)
+        for r in range(rows):
+            for c in range(cols):
+                m[r, c] = p[off + r * cols + c]
+        mats[name] = m
+        off += size
+    x = ca.SX.sym("u", Nm * len(free))
+    U = ca.SX.zeros(Nm, nu)
+    for s in range(Nm):
+        for i in range(nu):
+            U[s, i] = mats["ufix"][s, i]
+        for f, i in enumerate(free):
+            U[s, i] = x[s * len(free) + f]
+    traj = ca.SX.zeros(Np + 1, nx)
+    g = ca.SX.zeros(problem.n_rows, 1)
+    kinds = tuple(int(k) for k in problem.clearance_kinds)
+    jxy, jz = kern(
+        U,
+        mats["x0"],
+        mats["ref"],
+        Np,
+        Nm,
+        mats["wts"],
+        mats["mp"],
+        mats["oxy"],
+        mats["oz"],
+        kinds,
+        mats["oc"],
+        mats["ocm"],
+        mats["nbp"],
+        mats["nbf"],
+        mats["tp"],
+        traj,
+        g,
+    )
+    sym = SymbolicProblem(x=x, p=p, f=jxy + jz, f_xy=jxy, f_z=jz, g=g, n_rows=problem.n_rows)
+    with _LOCK:
+        _SYMBOLIC[key] = sym
+    return sym
+
+
+def _bucket(n: int) -> int:
+    """Capacity bucket for ``n`` rows: 0, 1, 2, 4, 8, ... (few symbolic structures)."""
+    return 0 if n <= 0 else 1 << (n - 1).bit_length()
+
+
+def padded(problem: MPCProblem) -> MPCProblem:
+    """An equivalent problem whose row counts are rounded up to capacity buckets.
+
+    Padded rows are switched off (their flags are 0): cost, violation and feasibility are
+    those of ``problem`` for every control sequence, while the symbolic structure (and so
+    the IPOPT instance built for it) is shared by many time steps.
+    """
+    kinds = problem.clearance_kinds
+    order = np.argsort(kinds, kind="stable")
+    new_kinds: list[int] = []
+    params, flags = [], []
+    for kind in sorted(set(int(k) for k in kinds)):
+        idx = [int(i) for i in order if kinds[i] == kind]
+        cap = _bucket(len(idx))
+        for i in idx:
+            new_kinds.append(kind)
+            params.append(problem.clearance_params[i])
+            flags.append(problem.clearance_flags[i])
+        for _ in range(cap - len(idx)):
+            new_kinds.append(kind)
+            params.append(problem.clearance_params[idx[0]])
+            flags.append(np.array([0.0, 0.0]))
+    n_xy, n_z, n_nb = len(problem.oxy), len(problem.oz), len(problem.nbp)
+    oxy = np.vstack([problem.oxy, np.tile([0.0, 0.0, 0.0, 1.0], (_bucket(n_xy) - n_xy, 1))])
+    oz = np.vstack([problem.oz, np.zeros((_bucket(n_z) - n_z, 3))])
+    far = np.full((_bucket(n_nb) - n_nb, problem.nbp.shape[1]), 1.0e6)
+    nbp = np.vstack([problem.nbp, far])
+    nbf = np.vstack([problem.nbf, np.zeros((_bucket(n_nb) - n_nb, 3))])
+    out = MPCProblem.__new__(MPCProblem)
+    out.__dict__.update(problem.__dict__)
+    out.clearance_kinds = np.asarray(new_kinds, dtype=np.int64)
+    out.clearance_params = np.asarray(params, dtype=float).reshape(-1, Obstacle.PARAM_WIDTH)
+    out.clearance_flags = np.asarray(flags, dtype=float).reshape(-1, 2)
+    out.oxy, out.oz, out.nbp, out.nbf = oxy, oz, nbp, nbf
+    out.n_rows = problem.horizon * problem.model.n_constraint_rows + (
+        len(new_kinds) + len(nbp)
+    ) * max(problem.horizon - problem.model.position_delay_steps, 0)
+    out._pa = None
+    return out

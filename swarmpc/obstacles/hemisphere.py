@@ -1,0 +1,127 @@
+"""Hemispherical obstacle: the air-defence area of the paper (eqs. 17-18).
+
+The upper half of a ball whose base plane lies at the centre's altitude z.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+from swarmpc.framework.geometry import (
+    NORM_EPS2,
+    delta_h_target,
+    ray_foot,
+    section_radius,
+    velocity_vector,
+)
+from swarmpc.framework.mathops import fmax, fmin, select, sqrt
+from swarmpc.framework.protocols import Activation, Obstacle
+from swarmpc.obstacles._common import check_keys, name, number
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Hemisphere(Obstacle):
+    """Upper half-ball of ``radius`` (m) with base centre (x, y, z) (m).
+
+    Parameter row: ``[x, y, z, radius, 0, 0, 0, 0]``.
+    """
+
+    kind: ClassVar[str] = "hemisphere"
+    threat_rank: ClassVar[int] = 2
+
+    name: str = "hemisphere"
+    x: float
+    y: float
+    z: float = 0.0
+    radius: float
+
+    @classmethod
+    def from_config(cls, table: Mapping[str, Any], path: str) -> Hemisphere:
+        """Keys: ``kind``, ``name``, ``x_m``, ``y_m``, ``z_m`` (base plane, default 0),
+        ``radius_m``."""
+        check_keys(table, {"kind", "name", "x_m", "y_m", "z_m", "radius_m"}, path)
+        return cls(
+            name=name(table, path, "hemisphere"),
+            x=number(table, "x_m", path),
+            y=number(table, "y_m", path),
+            z=number(table, "z_m", path, default=0.0),
+            radius=number(table, "radius_m", path, positive=True),
+        )
+
+    @classmethod
+    def example_config(cls) -> dict[str, Any]:
+        """The paper's air-defence area (Table 6)."""
+        return {
+            "kind": "hemisphere",
+            "name": "air defence",
+            "x_m": 565.0,
+            "y_m": 160.0,
+            "z_m": 0.0,
+            "radius_m": 90.0,
+        }
+
+    def to_config(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "name": self.name,
+            "x_m": self.x,
+            "y_m": self.y,
+            "z_m": self.z,
+            "radius_m": self.radius,
+        }
+
+    def parameter_row(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.z, self.radius, 0, 0, 0, 0], dtype=float)
+
+    @staticmethod
+    def sdf(px, py, pz, prm):
+        """Exact signed distance to the solid half-ball (half-disk SDF in (r, z), revolved)."""
+        dx = px - prm[0]
+        dy = py - prm[1]
+        dz = pz - prm[2]
+        r = prm[3]
+        rho2 = dx * dx + dy * dy
+        dist = sqrt(rho2 + dz * dz + NORM_EPS2)
+        above = select(dist >= r, dist - r, -fmin(r - dist, dz))
+        qr = fmax(sqrt(rho2 + NORM_EPS2) - r, 0.0)
+        below = sqrt(qr * qr + dz * dz + NORM_EPS2)
+        return select(dz >= 0.0, above, below)
+
+    def activation(self, state: np.ndarray, settings: Any) -> Activation:
+        """Eqs. 17-18: off when z_n (altitude of the point of the velocity ray closest to the
+        centre, READING.md) is below the base plane; else on when within d^d and d^hs < R^p +
+        R_h. The xy term uses the section radius at z_i(k); the z term climbs away."""
+        x, y, v, psi, z, lam = (float(s) for s in state[:6])
+        p = np.array([x, y, z])
+        c = np.array([self.x, self.y, self.z])
+        foot, d_hs = ray_foot(p, velocity_vector(v, psi, lam), c, settings.ray_only)
+        clearance = float(self.signed_distance(p))
+        within = clearance <= settings.detection_distance
+        z_n = float(foot[2])
+        if not within or z_n < self.z or d_hs >= settings.protection_radius + self.radius:
+            return Activation(within_detection=within, ray_distance=d_hs)
+        r_xy = section_radius(self.radius, z - self.z) if z >= self.z else 0.0
+        xy = (self.x, self.y, r_xy) if r_xy > 0.0 else None
+        zt = delta_h_target(z, self.z, settings.delta_h, settings.delta_h_sign)
+        return Activation(
+            within_detection=True,
+            ray_distance=d_hs,
+            xy_term=xy,
+            z_term=(zt, settings.obstacle_z_weight),
+            mode="avoid",
+        )
+
+    def fcl_geometry(self) -> tuple[Any, np.ndarray]:
+        """The full sphere: FCL has no half-ball primitive (a convex mesh would not be exact).
+        :mod:`swarmpc.obstacles.fcl_geometry` builds the exact half-ball from FCL pieces: the
+        sphere above the base plane, a cylinder standing on the base disk below it, and the
+        half-space z >= z_b for the depth inside (the max of the sphere and half-space
+        distances is only a lower bound below the base plane outside the rim)."""
+        from swarmpc.framework.lazy import require
+
+        fcl = require("fcl")
+        return fcl.Sphere(self.radius), np.array([self.x, self.y, self.z])

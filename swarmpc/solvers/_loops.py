@@ -1,0 +1,300 @@
+"""Compiled search loops of the population solvers (numba, nopython, nogil).
+
+Written as plain Python over numpy so that they also run uncompiled (slowly) for debugging;
+:func:`swarmpc.solvers.population.jit` compiles them on first use. ``mev(z, pa)`` is the
+problem's member evaluator (cost, violation); ``pa`` its argument tuple. Random numbers come
+from numba's per-thread generator, seeded at the start of every solve (deterministic).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _better(c1, v1, c2, v2, tol):
+    f1 = v1 <= tol
+    f2 = v2 <= tol
+    if f1 and f2:
+        return c1 < c2
+    if f1:
+        return True
+    if f2:
+        return False
+    return v1 < v2
+
+
+def _cauchy(p):
+    # eq. 28: p tan(pi (kappa - 1/2)), kappa ~ U(0, 1)
+    return p * math.tan(math.pi * (np.random.random() - 0.5))
+
+
+def _clip01(x):
+    return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+
+
+def _roulette(weights, k, out):
+    """Draw k distinct indices with probability proportional to ``weights`` into ``out``."""
+    n = weights.shape[0]
+    w = weights.copy()
+    for j in range(k):
+        tot = 0.0
+        for i in range(n):
+            tot += w[i]
+        if tot <= 0.0:
+            break
+        r = np.random.random() * tot
+        acc = 0.0
+        pick = n - 1
+        for i in range(n):
+            acc += w[i]
+            if acc >= r and w[i] > 0.0:
+                pick = i
+                break
+        out[pick] = True
+        w[pick] = 0.0
+
+
+def _sort_by(F, X, V, C, Vi, n):
+    order = np.argsort(F[:n])
+    X[:n] = X[:n][order]
+    V[:n] = V[:n][order]
+    C[:n] = C[:n][order]
+    Vi[:n] = Vi[:n][order]
+    F[:n] = F[:n][order]
+
+
+def pio_family_loop(
+    mev,
+    pa,
+    pop0,
+    seed,
+    it1,
+    it2,
+    S,
+    p,
+    pm,
+    wmin,
+    wmax,
+    adaptive_weight,
+    mutation,
+    elitist_phase2,
+    np1,
+    a1,
+    np2,
+    a2,
+    penalty,
+    tol,
+    floor_n,
+    fit_eps,
+):
+    """PIO (eqs. 1-2), CMPIO (ref. 45) and APCMPIO (eqs. 24-31) in one loop.
+
+    ``mutation``: 0 none (PIO), 1 stagnation-triggered Cauchy mutation (CMPIO), 2 roulette-
+    selected Cauchy mutation of round(Ñ p_m) pigeons in phase 1 and a random p_m share in
+    phase 2 (APCMPIO). ``adaptive_weight``: eq. 25. ``elitist_phase2``: APCMPIO's phase 2
+    (parents = best half, children moved to the parents' centre, next population = best half of
+    both). Returns (best z, best cost, best violation, first feasible z, has first feasible,
+    nfev, nit).
+    """
+    np.random.seed(seed)
+    n, m = pop0.shape
+    cap = 2 * n
+    X = np.zeros((cap, m))
+    V = np.zeros((cap, m))
+    C = np.full(cap, np.inf)
+    Vi = np.full(cap, np.inf)
+    F = np.full(cap, np.inf)
+    X[:n] = pop0
+    best = np.zeros(m)
+    bc = np.inf
+    bv = np.inf
+    ff = np.zeros(m)
+    has_ff = False
+    nfev = 0
+    for i in range(n):
+        c, v = mev(X[i], pa)
+        nfev += 1
+        C[i] = c
+        Vi[i] = v
+        F[i] = c + penalty * v
+        if not has_ff and v <= tol:
+            ff[:] = X[i]
+            has_ff = True
+        if _better(c, v, bc, bv, tol):
+            bc = c
+            bv = v
+            best[:] = X[i]
+    hist = np.zeros(it1 + it2 + 1)
+    hist[0] = bc + penalty * bv
+    nit = 0
+    gb = np.zeros(m)
+    mutate = np.zeros(cap, dtype=np.bool_)
+    nmut = int(round(n * pm))
+    # --- phase 1: map and compass operator -------------------------------------------
+    for t in range(1, it1 + 1):
+        nit += 1
+        decay = math.exp(-S * t)
+        gb[:] = best
+        fmin = np.min(F[:n])
+        favg = np.mean(F[:n])
+        mutate[:] = False
+        if mutation == 2 and nmut > 0:
+            _roulette(F[:n] - fmin + 1e-12, nmut, mutate)
+        elif mutation == 1 and t > np1 and hist[t - 1 - np1] - hist[t - 1] < a1:
+            mutate[:n] = True
+        for i in range(n):
+            w = 1.0
+            if adaptive_weight:  # eq. 25
+                if F[i] > favg:
+                    w = wmax
+                elif favg > fmin:
+                    w = wmin + (wmax - wmin) * (F[i] - fmin) / (favg - fmin)
+                else:
+                    w = wmin
+            for d in range(m):
+                kap = np.random.random()
+                V[i, d] = V[i, d] * decay + kap * w * (gb[d] - X[i, d])  # eqs. 1, 24
+                x = X[i, d] + V[i, d]  # eq. 30
+                if mutate[i]:
+                    x += _cauchy(p)  # eq. 29
+                X[i, d] = _clip01(x)
+            c, v = mev(X[i], pa)
+            nfev += 1
+            C[i] = c
+            Vi[i] = v
+            F[i] = c + penalty * v
+            if not has_ff and v <= tol:
+                ff[:] = X[i]
+                has_ff = True
+            if _better(c, v, bc, bv, tol):
+                bc = c
+                bv = v
+                best[:] = X[i]
+        hist[t] = bc + penalty * bv
+    # --- phase 2: landmark operator --------------------------------------------------
+    cur = n
+    centre = np.zeros(m)
+    for t in range(1, it2 + 1):
+        nit += 1
+        _sort_by(F, X, V, C, Vi, cur)
+        half = max((cur + 1) // 2, floor_n)  # eq. 2: ceil(Ñ/2), with a floor
+        if half > cur:
+            half = cur
+        wsum = 0.0
+        centre[:] = 0.0
+        for i in range(half):
+            wi = 1.0 / (F[i] + fit_eps)  # fitness grows as the cost falls (READING.md)
+            wsum += wi
+            for d in range(m):
+                centre[d] += wi * X[i, d]
+        for d in range(m):
+            centre[d] /= wsum
+        mutate[:] = False
+        if mutation == 2:
+            k = int(round(half * pm))
+            for j in range(k):
+                mutate[np.random.randint(0, half)] = True
+        elif mutation == 1 and t > np2 and hist[it1 + t - 1 - np2] - hist[it1 + t - 1] < a2:
+            mutate[:half] = True
+        if elitist_phase2:
+            # children of the best half (eq. 31), then the best half of parents + children
+            for i in range(half):
+                j = half + i
+                for d in range(m):
+                    kap = np.random.random()
+                    step = centre[d] - X[i, d]
+                    if mutate[i]:
+                        step += _cauchy(p)
+                    X[j, d] = _clip01(X[i, d] + kap * step)
+                c, v = mev(X[j], pa)
+                nfev += 1
+                C[j] = c
+                Vi[j] = v
+                F[j] = c + penalty * v
+                if _better(c, v, bc, bv, tol):
+                    bc = c
+                    bv = v
+                    best[:] = X[j]
+            _sort_by(F, X, V, C, Vi, 2 * half)
+            cur = half
+        else:
+            cur = half
+            for i in range(cur):
+                for d in range(m):
+                    kap = np.random.random()
+                    step = centre[d] - X[i, d]
+                    if mutate[i]:
+                        step += _cauchy(p)
+                    X[i, d] = _clip01(X[i, d] + kap * step)  # eq. 2
+                c, v = mev(X[i], pa)
+                nfev += 1
+                C[i] = c
+                Vi[i] = v
+                F[i] = c + penalty * v
+                if _better(c, v, bc, bv, tol):
+                    bc = c
+                    bv = v
+                    best[:] = X[i]
+        hist[it1 + t] = bc + penalty * bv
+    return best, bc, bv, ff, has_ff, nfev, nit
+
+
+def pso_loop(mev, pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):
+    """Global-best PSO (ref. 56 as configured by Table 8) in [0, 1]^M with Deb's rules."""
+    np.random.seed(seed)
+    n, m = pop0.shape
+    X = pop0.copy()
+    V = np.zeros((n, m))
+    P = pop0.copy()
+    PC = np.full(n, np.inf)
+    PV = np.full(n, np.inf)
+    best = np.zeros(m)
+    bc = np.inf
+    bv = np.inf
+    ff = np.zeros(m)
+    has_ff = False
+    nfev = 0
+    for i in range(n):
+        c, v = mev(X[i], pa)
+        nfev += 1
+        PC[i] = c
+        PV[i] = v
+        if not has_ff and v <= tol:
+            ff[:] = X[i]
+            has_ff = True
+        if _better(c, v, bc, bv, tol):
+            bc = c
+            bv = v
+            best[:] = X[i]
+    gb = np.zeros(m)
+    for _t in range(iters):
+        gb[:] = best
+        for i in range(n):
+            for d in range(m):
+                r1 = np.random.random()
+                r2 = np.random.random()
+                vel = (
+                    inertia * V[i, d] + c1 * r1 * (P[i, d] - X[i, d]) + c2 * r2 * (gb[d] - X[i, d])
+                )
+                if vel > vmax:
+                    vel = vmax
+                elif vel < -vmax:
+                    vel = -vmax
+                V[i, d] = vel
+                X[i, d] = _clip01(X[i, d] + vel)
+            c, v = mev(X[i], pa)
+            nfev += 1
+            if _better(c, v, PC[i], PV[i], tol):
+                PC[i] = c
+                PV[i] = v
+                P[i] = X[i]
+            if not has_ff and v <= tol:
+                ff[:] = X[i]
+                has_ff = True
+            if _better(c, v, bc, bv, tol):
+                bc = c
+                bv = v
+                best[:] = X[i]
+    return best, bc, bv, ff, has_ff, nfev, iters

@@ -1,0 +1,164 @@
+"""CasADi/IPOPT: the gradient-based reference solver of the same MPC problem.
+
+The NLP is the kernel of :mod:`swarmpc.framework.kernel` traced on SX symbols
+(:func:`swarmpc.framework.problem.symbolic_problem`): decision = the free controls in
+physical units, parameters = everything that changes between steps, rows ``g <= 0``. One
+``nlpsol`` is built per problem structure and reused; it is warm-started from the given plan
+(the shifted previous plan) and from the multipliers of the previous solve of the same UAV
+subproblem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+import time
+from typing import Any, ClassVar
+
+import numpy as np
+
+from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.protocols import Solver, SolveResult
+
+#: IPOPT return statuses that count as converged
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class IpoptSolver(Solver):
+    """IPOPT through CasADi's ``nlpsol``.
+
+    Parameters
+    ----------
+    max_iter
+        IPOPT iteration cap.
+    max_wall_time
+        IPOPT wall-time cap per solve (s).
+    tol, constr_viol_tol
+        IPOPT convergence and constraint tolerances (the reported feasibility uses the
+        problem's shared tolerance).
+    warm_start_multipliers
+        Reuse the multipliers of the previous solve of the same UAV subproblem and structure.
+    print_level
+        IPOPT print level (0 = silent).
+    """
+
+    name: ClassVar[str] = "ipopt"
+    max_iter: int = 200
+    max_wall_time: float = 1.0
+    tol: float = 1e-8
+    constr_viol_tol: float = 1e-8
+    warm_start_multipliers: bool = True
+    print_level: int = 0
+    _state: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if (
+            isinstance(self.max_iter, bool)
+            or not isinstance(self.max_iter, int)
+            or (self.max_iter < 1)
+        ):
+            raise ConfigurationError("must be an integer >= 1", "solver.options.max_iter")
+        for f in ("max_wall_time", "tol", "constr_viol_tol"):
+            v = getattr(self, f)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigurationError(f"must be > 0, got {v!r}", "solver.options." + f)
+        self._state["lock"] = threading.Lock()
+
+    def options(self) -> dict[str, Any]:
+        return {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "_state"
+        }
+
+    def _solver_for(self, problem: Any):
+        from swarmpc.framework.lazy import require
+        from swarmpc.framework.problem import symbolic_problem
+
+        ca = require("casadi")
+        key = problem.structure_key()
+        cache = self._state.setdefault("solvers", {})
+        if key not in cache:
+            sym = symbolic_problem(problem)
+            nlp = {"x": sym.x, "p": sym.p, "f": sym.f, "g": sym.g}
+            opts = {
+                "print_time": False,
+                "ipopt.print_level": self.print_level,
+                "ipopt.sb": "yes",
+                "ipopt.max_iter": self.max_iter,
+                "ipopt.max_wall_time": self.max_wall_time,
+                "ipopt.tol": self.tol,
+                "ipopt.constr_viol_tol": self.constr_viol_tol,
+            }
+            cache[key] = ca.nlpsol(f"mpc_{len(cache)}", "ipopt", nlp, opts)
+        return cache[key], key
+
+    def solve(self, problem: Any, warm_start: np.ndarray | None, rng: np.random.Generator):
+        from swarmpc.framework.problem import padded
+
+        t0 = time.perf_counter()
+        sproblem = padded(problem)  # shared structure: no rebuild inside the closed loop
+        solver, key = self._solver_for(sproblem)
+        guess = problem.hold_plan() if warm_start is None else np.asarray(warm_start, float)
+        if guess.shape != (problem.control_horizon, problem.n_u) or not np.all(np.isfinite(guess)):
+            guess = problem.hold_plan()
+        x0 = problem.free_part(guess)
+        args: dict[str, Any] = {
+            "x0": x0,
+            "p": sproblem.parameter_vector(),
+            "lbg": -np.inf,
+            "ubg": 0.0,
+        }
+        mkey = (getattr(problem, "tag", None), key)
+        mults = self._state.setdefault("multipliers", {})
+        if self.warm_start_multipliers and mkey in mults:
+            args["lam_g0"], args["lam_x0"] = mults[mkey]
+        with self._state["lock"]:
+            try:
+                sol = solver(**args)
+                stats = solver.stats()
+                status = str(stats.get("return_status", "unknown"))
+                nit = int(stats.get("iter_count", 0))
+                x = np.array(sol["x"], dtype=float).ravel()
+                if self.warm_start_multipliers:
+                    mults[mkey] = (np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel())
+            except RuntimeError as exc:  # CasADi raises on evaluation errors
+                status, nit, x = f"error: {exc}".splitlines()[0], 0, np.full(x0.shape, np.nan)
+        converged = status in SUCCESS_STATUSES
+        candidates = []
+        if np.all(np.isfinite(x)):
+            candidates.append((problem.full_controls(x), None))
+        candidates.append((guess, "warm_start"))
+        best_U, best_ev, fallback = None, None, None
+        for U, tag in candidates:
+            ev = problem.evaluate(U)
+            if best_ev is None or _better(ev, best_ev):
+                best_U, best_ev, fallback = U, ev, tag
+        if best_ev is not None and not best_ev.feasible:
+            fallback = "least_violation"
+        return SolveResult(
+            x=problem.free_part(best_U),
+            U=best_U,
+            fun=best_ev.cost,
+            fun_xy=best_ev.cost_xy,
+            fun_z=best_ev.cost_z,
+            violation=best_ev.violation,
+            feasible=best_ev.feasible,
+            success=converged and best_ev.feasible,
+            status=status,
+            message=status,
+            nit=nit,
+            nfev=nit,
+            wall_time=time.perf_counter() - t0,
+            fallback=fallback,
+            trajectory=best_ev.trajectory,
+        )
+
+
+def _better(a: Any, b: Any) -> bool:
+    """Deb's rule on two Evaluations."""
+    if a.feasible and b.feasible:
+        return a.cost < b.cost
+    if a.feasible != b.feasible:
+        return a.feasible
+    return a.violation < b.violation

@@ -1,0 +1,160 @@
+"""The pigeon-inspired family: PIO (eqs. 1-2), CMPIO (ref. 45) and APCMPIO (eqs. 24-31).
+
+One configurable class (nevergrad style); the three registered solvers are configured
+instances of it. Defaults are Table 8 with READING.md's reading of its shifted rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from swarmpc.framework.errors import ConfigurationError
+from swarmpc.solvers.population import PopulationSolver, compiled_loops
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PIOFamily(PopulationSolver):
+    """Pigeon-inspired optimisation with switches for the CMPIO and APCMPIO operators.
+
+    Parameters
+    ----------
+    iterations_phase1, iterations_phase2
+        N_p1max = 50 (map and compass), N_p2max = 10 (landmark), Table 8.
+    map_compass_factor
+        S = 0.02 (eq. 1).
+    cauchy_scale
+        p = 1 (eqs. 26-31), in normalised coordinates.
+    mutation
+        ``"none"`` (PIO), ``"stagnation"`` (CMPIO: Cauchy mutation of every pigeon when the
+        best fitness improved by less than alpha over the last N iterations), ``"adaptive"``
+        (APCMPIO: roulette-selected round(Ñ p_m) pigeons in phase 1, a random p_m share in
+        phase 2).
+    mutation_probability
+        p_m = 0.06 (Table 8, READING.md).
+    adaptive_weight
+        Use eq. 25's adaptive weight in the velocity update (APCMPIO).
+    omega_min, omega_max
+        1.0 and 1.5 (Table 8, READING.md).
+    elitist_phase2
+        APCMPIO's phase 2: parents = best half, children = parents moved towards the parents'
+        weighted centre (eq. 31), next population = best half of parents and children.
+    stagnation_window_phase1, stagnation_threshold_phase1
+        CMPIO N_p_1 = 3 and alpha_1 = 2 (Table 8).
+    stagnation_window_phase2, stagnation_threshold_phase2
+        CMPIO N_p_2 = 2 and alpha_2 = 0.02 (Table 8).
+    population_floor
+        Phase 2 halves the population (eq. 2) down to this floor (READING.md: at least 2, so
+        that the landmark operator still has a centre).
+    fitness_epsilon
+        The landmark centre weights pigeons by 1 / (F + epsilon) (READING.md).
+    """
+
+    name: ClassVar[str] = "pio_family"
+    iterations_phase1: int = 50
+    iterations_phase2: int = 10
+    map_compass_factor: float = 0.02
+    cauchy_scale: float = 1.0
+    mutation: Literal["none", "stagnation", "adaptive"] = "none"
+    mutation_probability: float = 0.06
+    adaptive_weight: bool = False
+    omega_min: float = 1.0
+    omega_max: float = 1.5
+    elitist_phase2: bool = False
+    stagnation_window_phase1: int = 3
+    stagnation_threshold_phase1: float = 2.0
+    stagnation_window_phase2: int = 2
+    stagnation_threshold_phase2: float = 0.02
+    population_floor: int = 2
+    fitness_epsilon: float = 1e-9
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        path = "solver.options."
+        for f in (
+            "iterations_phase1",
+            "iterations_phase2",
+            "stagnation_window_phase1",
+            "stagnation_window_phase2",
+        ):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ConfigurationError(f"must be an integer >= 0, got {v!r}", path + f)
+        if self.population_floor < 1 or self.population_floor > self.population:
+            raise ConfigurationError(
+                f"must be in [1, population={self.population}], got {self.population_floor}",
+                path + "population_floor",
+            )
+        if self.mutation not in ("none", "stagnation", "adaptive"):
+            raise ConfigurationError(
+                f"must be one of none, stagnation, adaptive; got {self.mutation!r}",
+                path + "mutation",
+            )
+        if not 0.0 <= self.mutation_probability <= 1.0:
+            raise ConfigurationError("must be in [0, 1]", path + "mutation_probability")
+        if not (0 < self.omega_min <= self.omega_max and math.isfinite(self.omega_max)):
+            raise ConfigurationError(
+                f"need 0 < omega_min <= omega_max, got {self.omega_min}, {self.omega_max}",
+                path + "omega_min",
+            )
+        for f in ("map_compass_factor", "cauchy_scale", "fitness_epsilon"):
+            v = getattr(self, f)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigurationError(f"must be a finite number >= 0, got {v!r}", path + f)
+
+    def _search(self, problem: Any, pop0: np.ndarray, seed: int) -> tuple:
+        loop = compiled_loops()["pio_family_loop"]
+        mode = {"none": 0, "stagnation": 1, "adaptive": 2}[self.mutation]
+        best, _bc, _bv, ff, has_ff, nfev, nit = loop(
+            problem.kernels.member_eval,
+            problem.numba_args(),
+            pop0,
+            seed,
+            self.iterations_phase1,
+            self.iterations_phase2,
+            self.map_compass_factor,
+            self.cauchy_scale,
+            self.mutation_probability,
+            self.omega_min,
+            self.omega_max,
+            self.adaptive_weight,
+            mode,
+            self.elitist_phase2,
+            self.stagnation_window_phase1,
+            self.stagnation_threshold_phase1,
+            self.stagnation_window_phase2,
+            self.stagnation_threshold_phase2,
+            self.penalty,
+            problem.feasibility_tolerance,
+            self.population_floor,
+            self.fitness_epsilon,
+        )
+        return best, (ff if has_ff else None), nfev, nit
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PIO(PIOFamily):
+    """Basic PIO (ref. 42, eqs. 1-2)."""
+
+    name: ClassVar[str] = "pio"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CMPIO(PIOFamily):
+    """Cauchy-mutation PIO (ref. 45): stagnation-triggered Cauchy mutation in both phases."""
+
+    name: ClassVar[str] = "cmpio"
+    mutation: Literal["none", "stagnation", "adaptive"] = "stagnation"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class APCMPIO(PIOFamily):
+    """Adaptive perception Cauchy-mutation PIO (the paper's algorithm, eqs. 24-31)."""
+
+    name: ClassVar[str] = "apcmpio"
+    mutation: Literal["none", "stagnation", "adaptive"] = "adaptive"
+    adaptive_weight: bool = True
+    elitist_phase2: bool = True
