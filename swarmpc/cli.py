@@ -25,7 +25,6 @@ _COMMANDS = {
     "plugins": "swarmpc.commands.plugins_cmd:cmd_plugins",
     "run": "swarmpc.commands.run_cmd:cmd_run",
     "plot": "swarmpc.commands.run_cmd:cmd_plot",
-    "animate": "swarmpc.commands.run_cmd:cmd_animate",
 }
 
 
@@ -64,10 +63,6 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="redraw the figures of a result directory")
     pl.add_argument("directory")
     pl.add_argument("--svg", action="store_true", help="also write SVG")
-
-    an = sub.add_parser("animate", help="write a GIF/MP4 of a result directory")
-    an.add_argument("directory")
-    an.add_argument("--out", default=None)
     return p
 
 

@@ -48,7 +48,8 @@ class UAVRecord:
     cost, violation, feasible
         Shared-definition figures of ``plan``.
     status
-        ``"ok"``, or the solver status when it did not succeed.
+        ``"ok"``; ``"recovered:<status>"`` when a subproblem's solver failed but the final
+        plan is feasible; else the failing solver status (or ``"infeasible"``).
     fallback
         None, or which fallback of the chain produced ``plan``.
     solve_time
@@ -222,11 +223,18 @@ class SwarmController:
         solve_time = time.perf_counter() - t0
         full = self._problem(base, free=tuple(range(self.model.n_u)), ufix=plan, tag=(i, "eval"))
         plan, ev, fallback = self._fallback(full, plan, warm, x0, results)
-        ok = all(r.success for r in results)
-        status = "ok" if ok else str(next(r.status for r in results if not r.success))
+        failed = [str(r.status) for r in results if not r.success]
+        if ev.feasible:
+            status = "ok" if not failed else f"recovered:{failed[0]}"
+        else:
+            status = failed[0] if failed else "infeasible"
+        # the applied control always lies in the admissible box of eq. 5 (rate limits and
+        # the next state's bounds): an infeasible plan never breaks Table 5 when applied
+        lo, hi = self.model.admissible_box(x0, self.dt)
+        control = np.clip(plan[0], lo, hi)
         active = [(o.name, a.mode) for o, a in zip(self.obstacles, acts, strict=True) if a.detected]
         return UAVRecord(
-            control=plan[0].copy(),
+            control=control,
             plan=plan,
             trajectory=ev.trajectory,
             horizon=horizon,

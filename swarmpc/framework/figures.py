@@ -46,7 +46,7 @@ __all__ = [
     "draw_figures",
     "finite_difference",
     "load_result",
-    "obstacle_passages",
+    "closest_approach",
     "plot_errors",
     "plot_horizon",
     "plot_rates",
@@ -336,36 +336,57 @@ def along_track_distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.concatenate(([0.0], np.cumsum(steps)))
 
 
-def obstacle_passages(
+def closest_approach(
     s: np.ndarray, x: np.ndarray, y: np.ndarray, obstacle: ObstacleSpec, step: float = 1.0
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Where a path passes within an obstacle's radius of its centre (horizontally).
+) -> tuple[float, float]:
+    """Closest horizontal approach of a path to an obstacle's centre.
 
-    The path is resampled every ``step`` metres of along-track distance ``s``.
+    Parameters
+    ----------
+    s, x, y
+        Along-track distance (:func:`along_track_distance`) and positions of the path (m).
+    obstacle
+        The obstacle (its ``x``, ``y``).
+    step
+        The path is resampled every ``step`` metres of ``s``.
 
     Returns
     -------
-    list of (ndarray, ndarray)
-        One ``(s_run, d_run)`` per contiguous passage: along-track distances and horizontal
-        distances to the obstacle centre (all ``< radius``). Empty when never inside.
+    tuple of float
+        Along-track distance of the closest point and its horizontal distance to the centre.
     """
-    if not (s[-1] > 0 and math.isfinite(obstacle.radius) and math.isfinite(obstacle.x)):
-        return []
     fine = np.linspace(0.0, s[-1], min(20001, int(s[-1] / step) + 2))
     d = np.hypot(np.interp(fine, s, x) - obstacle.x, np.interp(fine, s, y) - obstacle.y)
-    inside = np.concatenate(([False], d < obstacle.radius, [False])).astype(np.int8)
-    edges = np.flatnonzero(np.diff(inside))
-    return [(fine[a:b], d[a:b]) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    k = int(np.argmin(d))
+    return float(fine[k]), float(d[k])
 
 
-def _section_band(obstacle: ObstacleSpec, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper altitude of an obstacle's vertical section at horizontal distances d."""
-    half = np.sqrt(np.maximum(obstacle.radius**2 - d**2, 0.0))
+def _silhouette(obstacle: ObstacleSpec, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper altitude of an obstacle's side view at offsets u (m) from its centre."""
+    half = np.sqrt(np.maximum(obstacle.radius**2 - u**2, 0.0))
     if obstacle.kind == "hemisphere":
-        return np.full_like(d, obstacle.z), obstacle.z + half
+        return np.full_like(u, obstacle.z), obstacle.z + half
     if obstacle.kind == "sphere":
         return obstacle.z - half, obstacle.z + half
-    return np.zeros_like(d), np.full_like(d, obstacle.height)
+    return np.zeros_like(u), np.full_like(u, obstacle.height)
+
+
+def _top(obstacle: ObstacleSpec) -> float:
+    """Highest point of an obstacle (m); ``inf`` for an unbounded one."""
+    if obstacle.kind in ("hemisphere", "sphere"):
+        return obstacle.z + obstacle.radius
+    return obstacle.height
+
+
+def _swarm_spread(result: Result) -> float:
+    """Largest horizontal distance of any UAV from the leader at the same sample (m)."""
+    lead = result.leader
+    spread = 0.0
+    for track in result.uavs:
+        n = min(len(track.t), len(lead.t))
+        d = np.hypot(track["x"][:n] - lead["x"][:n], track["y"][:n] - lead["y"][:n])
+        spread = max(spread, float(np.nanmax(d, initial=0.0)))
+    return spread
 
 
 # --------------------------------------------------------------------------- drawing helpers
@@ -499,34 +520,43 @@ def plot_top_view(result: Result) -> Any:
 
 
 def plot_section_view(result: Result) -> Any:
-    """Fig. 10: altitude against along-track distance, obstacles where the leader passes."""
-    fig = _figure((10.0, 5.0))
+    """Fig. 10: altitude against along-track distance, obstacles along the swarm's corridor.
+
+    Every obstacle whose footprint comes within the swarm's spread (largest UAV distance from
+    the leader) of the leader's path is drawn full size, in side view, centred on the leader's
+    along-track distance at its closest approach.
+    """
+    fig = _figure((11.0, 5.0))
     ax = fig.add_subplot()
     lead = result.leader
     s_lead = along_track_distance(lead["x"], lead["y"])
     ax.plot(s_lead, lead["z"], label="virtual leader", **LEADER_STYLE)
-    zmax = float(np.nanmax(lead["z"]))
     for i, track in enumerate(result.uavs):
         s = along_track_distance(track["x"], track["y"])
         ax.plot(s, track["z"], color=uav_colour(i), lw=1.3, label=track.name)
-        zmax = max(zmax, float(np.nanmax(track["z"])))
-    bands = []
+    spread = _swarm_spread(result)
+    shown = []
     for o in _drawable(result):
-        for s_run, d_run in obstacle_passages(s_lead, lead["x"], lead["y"], o):
-            bands.append((o, s_run, *_section_band(o, d_run)))
-    finite = [float(np.max(up)) for _, _, _, up in bands if np.all(np.isfinite(up))]
-    top = 1.15 * max([zmax, *finite]) + 5.0
-    for o, s_run, low, up in bands:
-        style = _obstacle_style(o)[1]
-        ax.fill_between(s_run, low, np.minimum(up, top), alpha=0.45, lw=1, **style)
-        peak = min(float(np.max(up)), top)
-        _label(ax, float(np.mean(s_run)), peak if peak < top else 0.93 * top, o.name, va="bottom")
+        s_star, d_min = closest_approach(s_lead, lead["x"], lead["y"], o)
+        if d_min < o.radius + spread:
+            shown.append((o, s_star))
+    zs = [np.nanmax(tr["z"]) for tr in (*result.uavs, lead)]
+    tops = [_top(o) for o, _ in shown if math.isfinite(_top(o))]
+    top = 1.15 * float(max([*zs, *tops])) + 5.0
+    for o, s_star in shown:
+        u = np.linspace(-o.radius, o.radius, 101)
+        low, up = _silhouette(o, u)
+        ax.fill_between(
+            s_star + u, low, np.minimum(up, top), alpha=0.45, lw=1, **_obstacle_style(o)[1]
+        )
+        peak = float(np.max(up))
+        _label(ax, s_star, peak if peak < top else 0.9 * top, o.name, va="bottom")
     handles, _ = ax.get_legend_handles_labels()
-    legend = _obstacle_legend([b[0] for b in bands])
-    ax.legend(handles=handles + legend, fontsize=8, loc="upper left")
-    ax.set_ylim(min(0.0, float(np.nanmin(lead["z"])) - 5.0), top)
-    ax.set_xlim(0.0, max(float(s_lead[-1]), 1.0))
-    ax.set_xlabel("along-track distance (m) (each UAV its own; obstacles on the leader's)")
+    legend = handles + _obstacle_legend([o for o, _ in shown])
+    fig.legend(handles=legend, fontsize=8, loc="outside right upper")
+    zmin = min(float(np.nanmin(tr["z"])) for tr in (*result.uavs, lead))
+    ax.set_ylim(min(0.0, zmin - 5.0), top)
+    ax.set_xlabel("along-track distance (m)  (UAVs: their own; obstacles: the leader's)")
     ax.set_ylabel("altitude z (m)")
     ax.grid(alpha=0.3)
     _title(fig, result, "Section view")
@@ -556,27 +586,31 @@ def _surface(ax: Any, o: ObstacleSpec, ztop: float) -> float:
 
 def plot_view_3d(result: Result) -> Any:
     """Fig. 11: 3-D trajectories and obstacles (tall ones clipped above the flight)."""
-    fig = _figure((9.0, 7.0))
+    fig = _figure((10.0, 7.0))
     ax = fig.add_subplot(projection="3d")
     lead = result.leader
     ax.plot(lead["x"], lead["y"], lead["z"], label="virtual leader", **LEADER_STYLE)
     for i, track in enumerate(result.uavs):
         ax.plot(track["x"], track["y"], track["z"], color=uav_colour(i), label=track.name)
-    zmax = max(float(np.nanmax(tr["z"])) for tr in (*result.uavs, lead))
-    ztop = zmax + CLIP_MARGIN
+    zs = [float(np.nanmax(tr["z"])) for tr in (*result.uavs, lead)]
     obstacles = _drawable(result)
+    tops = [_top(o) for o in obstacles if math.isfinite(_top(o))]
+    ztop = max([max(zs) + CLIP_MARGIN, *tops])
     for o in obstacles:
         ax.text(o.x, o.y, _surface(ax, o, ztop), o.name, fontsize=8, ha="center")
     handles, _ = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + _obstacle_legend(obstacles), fontsize=8, loc="upper left")
+    fig.legend(
+        handles=handles + _obstacle_legend(obstacles), fontsize=8, loc="outside right center"
+    )
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
-    ax.set_zlim(0.0, ztop)
-    ax.set_box_aspect((x1 - x0, y1 - y0, max(ztop, 0.3 * max(x1 - x0, y1 - y0))))
+    zmin = min([0.0, *(float(np.nanmin(tr["z"])) for tr in (*result.uavs, lead))])
+    ax.set_zlim(zmin, ztop)
+    ax.set_box_aspect((x1 - x0, y1 - y0, max(ztop - zmin, 0.3 * max(x1 - x0, y1 - y0))), zoom=1.15)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    _title(fig, result, f"3-D view (obstacles clipped at {ztop:.0f} m)")
+    _title(fig, result, f"3-D view (unbounded obstacles clipped at {ztop:.0f} m)")
     return fig
 
 

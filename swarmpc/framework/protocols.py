@@ -82,6 +82,40 @@ class MotionModel(abc.ABC):
     def hold_control(self, x: np.ndarray) -> np.ndarray:
         """A control that holds the current state as closely as possible, shape (n_u,)."""
 
+    # --- numpy conveniences (batched over any leading dimensions) -------------------------
+
+    def step_batch(self, X: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
+        """Model step on states (..., n_x) and controls (..., n_u), broadcast: (..., n_x)."""
+        X = np.asarray(X, dtype=float)
+        U = np.asarray(U, dtype=float)
+        from swarmpc.framework.mathops import specialise
+
+        f = specialise(type(self).step, "numpy")
+        out = f(np.moveaxis(X, -1, 0), np.moveaxis(U, -1, 0), self.parameter_vector(dt))
+        return np.stack(np.broadcast_arrays(*out), axis=-1)
+
+    def admissible_box(self, X: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Admissible control box at states (..., n_x): ``(lo, hi)``, each (..., n_u)."""
+        X = np.asarray(X, dtype=float)
+        from swarmpc.framework.mathops import specialise
+
+        f = specialise(type(self).control_box, "numpy")
+        b = np.broadcast_arrays(*f(np.moveaxis(X, -1, 0), self.parameter_vector(dt)))
+        return np.stack(b[0::2], axis=-1), np.stack(b[1::2], axis=-1)
+
+    def step_rows(self, X: np.ndarray, Xn: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
+        """Constraint rows ``g <= 0`` of transitions (..., n_x) -> (..., n_x) under (..., n_u)."""
+        from swarmpc.framework.mathops import specialise
+
+        f = specialise(type(self).constraint_rows, "numpy")
+        rows = f(
+            np.moveaxis(np.asarray(X, float), -1, 0),
+            np.moveaxis(np.asarray(Xn, float), -1, 0),
+            np.moveaxis(np.asarray(U, float), -1, 0),
+            self.parameter_vector(dt),
+        )
+        return np.stack(np.broadcast_arrays(*rows), axis=-1)
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Activation:

@@ -261,31 +261,3 @@ class SemiDecoupledModel(MotionModel):
         """
         x = np.asarray(x, dtype=float)
         return np.array([x[2], x[3], x[4] + self.beta_z * x[5] / self.beta_lambda])
-
-    # --- numpy conveniences (batched over any leading dimensions) -------------------------
-
-    def step_batch(self, X: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
-        """Eq. 3 on states (..., 6) and controls (..., 3), broadcast; returns (..., 6)."""
-        X = np.asarray(X, dtype=float)
-        U = np.asarray(U, dtype=float)
-        f = specialise(type(self).step, "numpy")
-        out = f(np.moveaxis(X, -1, 0), np.moveaxis(U, -1, 0), self.parameter_vector(dt))
-        return np.stack(np.broadcast_arrays(*out), axis=-1)
-
-    def admissible_box(self, X: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Control box at states (..., 6): ``(lo, hi)`` each (..., 3)."""
-        X = np.asarray(X, dtype=float)
-        f = specialise(type(self).control_box, "numpy")
-        b = np.broadcast_arrays(*f(np.moveaxis(X, -1, 0), self.parameter_vector(dt)))
-        return np.stack(b[0::2], axis=-1), np.stack(b[1::2], axis=-1)
-
-    def step_rows(self, X: np.ndarray, Xn: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
-        """Eq. 5 rows ``g <= 0`` for transitions (..., 6) -> (..., 6) under (..., 3): (..., 12)."""
-        f = specialise(type(self).constraint_rows, "numpy")
-        rows = f(
-            np.moveaxis(np.asarray(X, float), -1, 0),
-            np.moveaxis(np.asarray(Xn, float), -1, 0),
-            np.moveaxis(np.asarray(U, float), -1, 0),
-            self.parameter_vector(dt),
-        )
-        return np.stack(np.broadcast_arrays(*rows), axis=-1)

@@ -38,7 +38,7 @@ def _roulette(weights, k, out):
     """Draw k distinct indices with probability proportional to ``weights`` into ``out``."""
     n = weights.shape[0]
     w = weights.copy()
-    for j in range(k):
+    for _j in range(k):
         tot = 0.0
         for i in range(n):
             tot += w[i]
@@ -194,7 +194,7 @@ def pio_family_loop(
         mutate[:] = False
         if mutation == 2:
             k = int(round(half * pm))
-            for j in range(k):
+            for _j in range(k):
                 mutate[np.random.randint(0, half)] = True
         elif mutation == 1 and t > np2 and hist[it1 + t - 1 - np2] - hist[it1 + t - 1] < a2:
             mutate[:half] = True

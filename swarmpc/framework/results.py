@@ -1,0 +1,167 @@
+"""Result directory of a run: trajectory.csv, leader.csv, summary.json, scenario.toml.
+
+Every file is written atomically (temporary file, then ``os.replace``), so an interrupted run
+leaves either the previous or the complete new file, never half of one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import platform
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmpc.framework.metrics import run_metrics
+from swarmpc.framework.simulator import RunResult
+
+TRAJECTORY_COLUMNS = (
+    "t",
+    "uav",
+    "x",
+    "y",
+    "z",
+    "v",
+    "psi",
+    "lambda",
+    "v_cmd",
+    "psi_cmd",
+    "z_cmd",
+    "x_ref",
+    "y_ref",
+    "z_ref",
+    "psi_ref",
+    "horizon",
+    "priority",
+    "solver",
+    "status",
+    "cost",
+    "violation",
+    "solve_time_s",
+)
+
+
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8", newline="") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))
+
+
+def trajectory_csv(run: RunResult) -> str:
+    """The long-format trajectory table (one row per UAV per sample k = 0..K)."""
+    sc = run.scenario
+    names = sc.uav_names
+    K = run.steps_done
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TRAJECTORY_COLUMNS)
+    for k in range(K + 1):
+        for i, name in enumerate(names):
+            x = run.states[k, i]
+            r = run.reference[k, i]
+            row = [
+                _fmt(run.times[k]),
+                name,
+                *(_fmt(v) for v in (x[0], x[1], x[4], x[2], x[3], x[5])),
+            ]
+            if k < K:
+                u = run.controls[k, i]
+                row += [_fmt(u[0]), _fmt(u[1]), _fmt(u[2])]
+            else:
+                row += ["", "", ""]
+            row += [_fmt(r[0]), _fmt(r[1]), _fmt(r[2]), _fmt(r[3])]
+            if k < K:
+                fb = run.fallback[k][i]
+                status = run.status[k][i] if fb is None else f"{run.status[k][i]}:{fb}"
+                row += [
+                    str(int(run.horizon[k, i])),
+                    str(int(run.priority[k, i])),
+                    run.solver_name,
+                    status,
+                    _fmt(run.cost[k, i]),
+                    _fmt(run.violation[k, i]),
+                    _fmt(run.solve_time[k, i]),
+                ]
+            else:
+                row += [""] * 7
+            w.writerow(row)
+    return buf.getvalue()
+
+
+def leader_csv(run: RunResult) -> str:
+    """Virtual leader table ``t, x, y, z, v, psi, lambda``."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(("t", "x", "y", "z", "v", "psi", "lambda"))
+    for k in range(run.steps_done + 1):
+        s = run.leader[k]
+        w.writerow([_fmt(run.times[k]), *(_fmt(v) for v in (s[0], s[1], s[4], s[2], s[3], s[5]))])
+    return buf.getvalue()
+
+
+def versions() -> dict[str, str]:
+    """Versions of swarmpc and its dependencies (for reproducibility)."""
+    out = {"python": platform.python_version()}
+    for pkg in ("swarmpc", "numpy", "scipy", "numba", "casadi", "python-fcl", "matplotlib"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def write_results(run: RunResult, directory: str | os.PathLike, figures: bool = True) -> Path:
+    """Write the result directory of ``run`` and return its path."""
+    from swarmpc.framework.scenario import dump_scenario
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write(out / "scenario.toml", dump_scenario(run.scenario))
+    atomic_write(out / "trajectory.csv", trajectory_csv(run))
+    atomic_write(out / "leader.csv", leader_csv(run))
+    summary = {
+        "scenario": run.scenario.name,
+        "solver": run.solver_name,
+        "seed": run.seed,
+        "n_uav": run.scenario.n_uav,
+        "steps": run.steps_done,
+        "interrupted": run.interrupted,
+        **run_metrics(run),
+        "wall_time_s": run.wall_time,
+        "first_step_s": run.first_step_time,
+        "versions": versions(),
+    }
+    atomic_write(out / "summary.json", json.dumps(_clean(summary), indent=2) + "\n")
+    if figures:
+        from swarmpc.framework.figures import draw_figures
+
+        draw_figures(out)
+    return out

@@ -1,0 +1,179 @@
+"""The one problem definition: numba and CasADi agree term by term; decoding respects eq. 5."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+casadi = pytest.importorskip("casadi")
+
+from swarmpc.framework.problem import MPCProblem, padded, symbolic_problem  # noqa: E402
+from swarmpc.framework.settings import MPCSettings  # noqa: E402
+from swarmpc.models.semi_decoupled import SemiDecoupledModel  # noqa: E402
+from swarmpc.obstacles.cylinder import Cylinder  # noqa: E402
+from swarmpc.obstacles.hemisphere import Hemisphere  # noqa: E402
+from swarmpc.obstacles.sphere import Sphere  # noqa: E402
+
+MODEL = SemiDecoupledModel()
+S = MPCSettings()
+W = np.array([*S.q_xy, S.q_z, *S.q_xy_terminal, S.q_z_terminal, *S.r_xy, S.r_z])
+TP = np.array([S.r_obs_xy, S.protection_radius, S.barrier_epsilon, S.r_uav_xy, S.r_uav_z])
+KINDS = (Cylinder, Hemisphere, Sphere)
+OBS = (
+    Cylinder(name="c", x=60.0, y=5.0, radius=20.0, height=30.0),
+    Cylinder(name="t", x=30.0, y=-60.0, radius=15.0, height=float("inf")),
+    Hemisphere(name="h", x=40.0, y=40.0, z=0.0, radius=25.0),
+    Sphere(name="s", x=70.0, y=-20.0, z=40.0, radius=20.0),
+)
+
+
+def make_problem(rng, *, xy=False, z=False, nb=False, clear=False, free=(0, 1, 2), horizon=6):
+    x0 = np.array([0.0, 0.0, 10.0, np.radians(90) + rng.normal(0, 0.2), 12.0, rng.normal()])
+    ref = np.column_stack(
+        [
+            np.linspace(2, 32, horizon + 1),
+            rng.normal(0, 3, horizon + 1),
+            np.full(horizon + 1, 14.0),
+            np.full(horizon + 1, np.radians(95)),
+        ]
+    )
+    kw = {}
+    if xy:
+        kw["xy_terms"] = np.array([[60.0, 5.0, 20.0], [40.0, 40.0, 21.0]])
+    if z:
+        kw["z_terms"] = np.array([[32.0, 0.25], [12.48, 0.144]])
+    if nb:
+        kw["neighbours"] = rng.normal(0, 4, (2, horizon + 1, 3)) + np.array([10.0, 3.0, 12.0])
+        kw["neighbour_flags"] = np.array([[1.0, 1.0, 4.0], [1.0, 1.0, 3.0]])
+    if clear:
+        kw["clearance_kinds"] = [KINDS.index(type(o)) for o in OBS]
+        kw["clearance_params"] = np.array([o.parameter_row() for o in OBS])
+        kw["clearance_flags"] = np.array([[1.0, 2.0]] * len(OBS))
+    return MPCProblem(
+        model=MODEL,
+        dt=0.5,
+        x0=x0,
+        ref=ref,
+        horizon=horizon,
+        control_horizon=3,
+        free=free,
+        ufix=np.tile(MODEL.hold_control(x0), (3, 1)),
+        weights=W,
+        term_params=TP,
+        kind_table=KINDS,
+        **kw,
+    )
+
+
+def symbolic_eval(p, U):
+    sym = symbolic_problem(p)
+    F = casadi.Function("F", [sym.x, sym.p], [sym.f, sym.f_xy, sym.f_z, sym.g])
+    f, fxy, fz, g = F(p.free_part(U), p.parameter_vector())
+    return float(f), float(fxy), float(fz), np.array(g).ravel()
+
+
+CASES = {
+    "tracking": {},
+    "obstacle_xy_terms": {"xy": True},
+    "obstacle_z_terms": {"z": True},
+    "uav_terms": {"nb": True},
+    "clearance_rows": {"clear": True},
+    "everything": {"xy": True, "z": True, "nb": True, "clear": True},
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("free", [(0, 1, 2), (0, 1), (2,)])
+def test_numba_and_casadi_agree(case, free):
+    rng = np.random.default_rng(len(case) + len(free))
+    p = make_problem(rng, free=free, **CASES[case])
+    for _ in range(5):
+        U = p.decode(rng.uniform(size=p.n_free))
+        ev = p.evaluate(U)
+        f, fxy, fz, g = symbolic_eval(p, U)
+        for a, b in ((ev.cost, f), (ev.cost_xy, fxy), (ev.cost_z, fz)):
+            assert abs(a - b) <= 1e-9 * max(1.0, abs(a))
+        np.testing.assert_allclose(ev.rows, g, rtol=1e-9, atol=1e-9)
+
+
+def test_tracking_cost_against_hand_computation():
+    rng = np.random.default_rng(3)
+    p = make_problem(rng)
+    U = p.hold_plan()
+    ev = p.evaluate(U)
+    # independent eq. 3 rollout and eqs. 10-11
+    x = p.x0.copy()
+    traj = [x.copy()]
+    for s in range(p.horizon):
+        u = U[min(s, 2)]
+        x = np.array(
+            [
+                x[0] + x[2] * 0.5 * np.sin(x[3]),
+                x[1] + x[2] * 0.5 * np.cos(x[3]),
+                x[2] + (u[0] - x[2]) * 0.5 / 1.0,
+                x[3] + (u[1] - x[3]) * 0.5 / 0.75,
+                x[4] + x[5] * 0.5,
+                x[5] + (u[2] - x[4]) * 0.5 / 1.0 - x[5] * 0.5 / 0.3,
+            ]
+        )
+        traj.append(x.copy())
+    traj = np.array(traj)
+    np.testing.assert_allclose(ev.trajectory, traj, atol=1e-12)
+    e = traj[:, [0, 1]] - p.ref[:, :2]
+    ep = (traj[:, 3] - p.ref[:, 3] + np.pi) % (2 * np.pi) - np.pi
+    ez = traj[:, 4] - p.ref[:, 2]
+    jxy = np.sum(0.1 * e[:, 0] ** 2 + 0.1 * e[:, 1] ** 2 + 15 * ep**2) + np.sum(
+        0.001 * U[:, 0] ** 2 + 0.001 * U[:, 1] ** 2
+    )
+    jz = np.sum(0.1 * ez**2) + np.sum(0.001 * U[:, 2] ** 2)
+    assert ev.cost_xy == pytest.approx(jxy, rel=1e-12)
+    assert ev.cost_z == pytest.approx(jz, rel=1e-12)
+
+
+def test_obstacle_barrier_term_by_hand():
+    """Eq. 14 for a bypassed cylinder: sum_s r^xy (d/R)^2 (N_p - s)/(d - R^p - R)."""
+    rng = np.random.default_rng(4)
+    p = make_problem(rng, xy=True)
+    q = make_problem(np.random.default_rng(4))
+    U = p.hold_plan()
+    traj = p.evaluate(U).trajectory
+    extra = 0.0
+    for cx, cy, r in ((60.0, 5.0, 20.0), (40.0, 40.0, 21.0)):
+        d = np.hypot(traj[:, 0] - cx, traj[:, 1] - cy)
+        s = np.arange(p.horizon + 1)
+        extra += np.sum(15 * (d / r) ** 2 * (p.horizon - s) / (d - 2 - r))
+    assert p.evaluate(U).cost_xy - q.evaluate(U).cost_xy == pytest.approx(extra, rel=1e-6)
+
+
+def test_barrier_never_rewards_penetration():
+    rng = np.random.default_rng(5)
+    p = make_problem(rng, xy=True)
+    # move the first xy term's circle onto the UAV: inside is costlier than just outside
+    p.oxy[0, 1:4] = [10.0, 0.0, 12.0]
+    costs = []
+    for r in (11.0, 12.0, 13.0, 20.0):
+        p.oxy[0, 3] = r
+        costs.append(p.evaluate(p.hold_plan()).cost_xy)
+    assert all(np.isfinite(costs))
+    assert costs == sorted(costs)
+
+
+def test_decoded_controls_satisfy_eq5_within_the_control_horizon():
+    rng = np.random.default_rng(6)
+    p = make_problem(rng)
+    for _ in range(200):
+        U = p.decode(rng.uniform(size=p.n_free))
+        rows = p.evaluate(U).rows[: 3 * MODEL.n_constraint_rows]
+        assert rows.max() <= 1e-9
+
+
+def test_padded_problem_is_the_same_problem():
+    rng = np.random.default_rng(7)
+    p = make_problem(rng, xy=True, z=True, nb=True, clear=True)
+    q = padded(p)
+    assert len(q.clearance_kinds) >= len(p.clearance_kinds)
+    for _ in range(5):
+        U = p.decode(rng.uniform(size=p.n_free))
+        a, b = p.evaluate(U), q.evaluate(U)
+        assert a.cost == pytest.approx(b.cost, rel=1e-12)
+        assert a.violation == pytest.approx(b.violation, abs=1e-12)
