@@ -586,7 +586,7 @@ def _surface(ax: Any, o: ObstacleSpec, ztop: float) -> float:
 
 def plot_view_3d(result: Result) -> Any:
     """Fig. 11: 3-D trajectories and obstacles (tall ones clipped above the flight)."""
-    fig = _figure((10.0, 7.0))
+    fig = _figure((9.0, 7.0))
     ax = fig.add_subplot(projection="3d")
     lead = result.leader
     ax.plot(lead["x"], lead["y"], lead["z"], label="virtual leader", **LEADER_STYLE)
@@ -599,14 +599,12 @@ def plot_view_3d(result: Result) -> Any:
     for o in obstacles:
         ax.text(o.x, o.y, _surface(ax, o, ztop), o.name, fontsize=8, ha="center")
     handles, _ = ax.get_legend_handles_labels()
-    fig.legend(
-        handles=handles + _obstacle_legend(obstacles), fontsize=8, loc="outside right center"
-    )
+    ax.legend(handles=handles + _obstacle_legend(obstacles), fontsize=8, loc="upper left")
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     zmin = min([0.0, *(float(np.nanmin(tr["z"])) for tr in (*result.uavs, lead))])
     ax.set_zlim(zmin, ztop)
-    ax.set_box_aspect((x1 - x0, y1 - y0, max(ztop - zmin, 0.3 * max(x1 - x0, y1 - y0))), zoom=1.15)
+    ax.set_box_aspect((x1 - x0, y1 - y0, max(ztop - zmin, 0.3 * max(x1 - x0, y1 - y0))))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
