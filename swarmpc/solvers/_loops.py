@@ -56,6 +56,25 @@ def _roulette(weights, k, out):
         w[pick] = 0.0
 
 
+def _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc):
+    """Evaluate member i; update the first feasible record and the incumbent (Deb's rules).
+
+    ``inc`` = [best cost, best violation, first feasible recorded (0/1), nfev], in place.
+    """
+    c, v = mev(X[i], pa)
+    inc[3] += 1.0
+    C[i] = c
+    Vi[i] = v
+    F[i] = c + penalty * v
+    if inc[2] < 0.5 and v <= tol:
+        ff[:] = X[i]
+        inc[2] = 1.0
+    if _better(c, v, inc[0], inc[1], tol):
+        inc[0] = c
+        inc[1] = v
+        best[:] = X[i]
+
+
 def _sort_by(F, X, V, C, Vi, n):
     order = np.argsort(F[:n])
     X[:n] = X[:n][order]
@@ -108,26 +127,12 @@ def pio_family_loop(
     F = np.full(cap, np.inf)
     X[:n] = pop0
     best = np.zeros(m)
-    bc = np.inf
-    bv = np.inf
     ff = np.zeros(m)
-    has_ff = False
-    nfev = 0
+    inc = np.array([np.inf, np.inf, 0.0, 0.0])  # best cost, best violation, has ff, nfev
     for i in range(n):
-        c, v = mev(X[i], pa)
-        nfev += 1
-        C[i] = c
-        Vi[i] = v
-        F[i] = c + penalty * v
-        if not has_ff and v <= tol:
-            ff[:] = X[i]
-            has_ff = True
-        if _better(c, v, bc, bv, tol):
-            bc = c
-            bv = v
-            best[:] = X[i]
+        _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
     hist = np.zeros(it1 + it2 + 1)
-    hist[0] = bc + penalty * bv
+    hist[0] = inc[0] + penalty * inc[1]
     nit = 0
     gb = np.zeros(m)
     mutate = np.zeros(cap, dtype=np.bool_)
@@ -160,19 +165,8 @@ def pio_family_loop(
                 if mutate[i]:
                     x += _cauchy(p)  # eq. 29
                 X[i, d] = _clip01(x)
-            c, v = mev(X[i], pa)
-            nfev += 1
-            C[i] = c
-            Vi[i] = v
-            F[i] = c + penalty * v
-            if not has_ff and v <= tol:
-                ff[:] = X[i]
-                has_ff = True
-            if _better(c, v, bc, bv, tol):
-                bc = c
-                bv = v
-                best[:] = X[i]
-        hist[t] = bc + penalty * bv
+            _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
+        hist[t] = inc[0] + penalty * inc[1]
     # --- phase 2: landmark operator --------------------------------------------------
     cur = n
     centre = np.zeros(m)
@@ -208,15 +202,7 @@ def pio_family_loop(
                     if mutate[i]:
                         step += _cauchy(p)
                     X[j, d] = _clip01(X[i, d] + kap * step)
-                c, v = mev(X[j], pa)
-                nfev += 1
-                C[j] = c
-                Vi[j] = v
-                F[j] = c + penalty * v
-                if _better(c, v, bc, bv, tol):
-                    bc = c
-                    bv = v
-                    best[:] = X[j]
+                _evaluate(mev, pa, X, j, C, Vi, F, penalty, tol, ff, best, inc)
             _sort_by(F, X, V, C, Vi, 2 * half)
             cur = half
         else:
@@ -228,17 +214,9 @@ def pio_family_loop(
                     if mutate[i]:
                         step += _cauchy(p)
                     X[i, d] = _clip01(X[i, d] + kap * step)  # eq. 2
-                c, v = mev(X[i], pa)
-                nfev += 1
-                C[i] = c
-                Vi[i] = v
-                F[i] = c + penalty * v
-                if _better(c, v, bc, bv, tol):
-                    bc = c
-                    bv = v
-                    best[:] = X[i]
-        hist[it1 + t] = bc + penalty * bv
-    return best, bc, bv, ff, has_ff, nfev, nit
+                _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
+        hist[it1 + t] = inc[0] + penalty * inc[1]
+    return best, inc[0], inc[1], ff, inc[2] > 0.5, int(inc[3]), nit
 
 
 def pso_loop(mev, pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):

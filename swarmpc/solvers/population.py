@@ -33,6 +33,7 @@ def compiled_loops() -> dict[str, Any]:
         helpers = {}
         for name in ("_better", "_cauchy", "_clip01", "_roulette", "_sort_by"):
             helpers[name] = specialise(getattr(L, name), "numba", nogil=True)
+        helpers["_evaluate"] = specialise(L._evaluate, "numba", dict(helpers), nogil=True)
         for name in ("pio_family_loop", "pso_loop"):
             _COMPILED[name] = specialise(getattr(L, name), "numba", helpers, nogil=True)
     return _COMPILED
