@@ -7,8 +7,12 @@ problem are on before the solve.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from swarmpc.framework.protocols import Activation
 
 #: added under square roots of norms so that their derivative stays finite at 0 (m^2);
 #: shifts a distance by at most 1e-7 m.
@@ -65,3 +69,25 @@ def delta_h_target(z: float, z_centre: float, delta_h: float, rule: str) -> floa
     if rule == "up" or z >= z_centre:
         return z + delta_h
     return z - delta_h
+
+
+def ball_avoidance(
+    centre: tuple[float, float, float], r_xy: float, z: float, ray_distance: float, settings
+) -> Activation:
+    """Activation of a ball-like obstacle whose avoidance is on (eqs. 12-13 and 17-18).
+
+    The xy term uses the horizontal section radius ``r_xy`` at the UAV's altitude (off when
+    the plane misses the obstacle, ``r_xy == 0``); the z term pulls towards z_i(k) +/- Delta h
+    with READING.md's sign rule and weight r^z (Delta h / (0.1 Delta lambda_max))^2.
+    """
+    from swarmpc.framework.protocols import Activation
+
+    cx, cy, cz = centre
+    zt = delta_h_target(z, cz, settings.delta_h, settings.delta_h_sign)
+    return Activation(
+        within_detection=True,
+        ray_distance=ray_distance,
+        xy_term=(cx, cy, r_xy) if r_xy > 0.0 else None,
+        z_term=(zt, settings.obstacle_z_weight),
+        mode="avoid",
+    )

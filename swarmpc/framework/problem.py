@@ -92,6 +92,14 @@ def numba_kernels(
         return out
 
 
+def row_count(model: MotionModel, horizon: int, n_clearance: int, n_neighbours: int) -> int:
+    """Rows written by :func:`swarmpc.framework.kernel.problem_kernel`: eq. 5 rows per step,
+    then clearance and separation rows from step ``position_delay_steps + 1`` on."""
+    return horizon * model.n_constraint_rows + (n_clearance + n_neighbours) * max(
+        horizon - model.position_delay_steps, 0
+    )
+
+
 @dataclasses.dataclass(frozen=True)
 class Evaluation:
     """Cost and constraint rows of one control sequence under the shared definition.
@@ -215,11 +223,7 @@ class MPCProblem:
         self.feasibility_tolerance = float(feasibility_tolerance)
         if self.ref.shape != (self.horizon + 1, 4):
             raise ValueError(f"ref must have shape ({self.horizon + 1}, 4), got {self.ref.shape}")
-        # row count of kernel.problem_kernel: eq. 5 rows per step, then clearance and
-        # separation rows from step DELAY + 1 on
-        self.n_rows = self.horizon * model.n_constraint_rows + (n + len(self.nbp)) * max(
-            self.horizon - model.position_delay_steps, 0
-        )
+        self.n_rows = row_count(model, self.horizon, n, len(self.nbp))
         self._pa: tuple | None = None
 
     # --- sizes -------------------------------------------------------------------------
@@ -236,23 +240,15 @@ class MPCProblem:
     def numba_args(self) -> tuple:
         """The argument tuple ``pa`` of :func:`swarmpc.framework.kernel.member_eval`."""
         if self._pa is None:
+            x0, ref, Np, Nm, *rest = self._kernel_args()
             self._pa = (
-                self.x0,
+                x0,
                 self.ufix,
                 self.free,
-                self.ref,
-                self.horizon,
-                self.control_horizon,
-                self.weights,
-                self.mp,
-                self.oxy,
-                self.oz,
-                self.clearance_kinds,
-                self.clearance_params,
-                self.clearance_flags,
-                self.nbp,
-                self.nbf,
-                self.term_params,
+                ref,
+                Np,
+                Nm,
+                *rest,
                 np.zeros((self.horizon + 1, self.n_x)),
                 np.zeros(self.n_rows),
                 np.zeros((self.control_horizon, self.n_u)),
@@ -260,18 +256,9 @@ class MPCProblem:
             )
         return self._pa
 
-    # --- numeric evaluation (the shared definition) -----------------------------------
-    def evaluate(self, U: np.ndarray) -> Evaluation:
-        """Cost, rows and violation of the control sequence ``U`` (N_m, n_u)."""
-        U = np.ascontiguousarray(U, dtype=float).reshape(self.control_horizon, self.n_u)
-        traj = np.zeros((self.horizon + 1, self.n_x))
-        g = np.zeros(self.n_rows)
-        if not np.all(np.isfinite(U)):
-            return Evaluation(
-                np.inf, np.inf, np.inf, np.full(self.n_rows, np.inf), np.inf, False, traj * np.nan
-            )
-        jxy, jz = self.kernels.kernel(
-            U,
+    def _kernel_args(self) -> tuple:
+        """Parameters of :func:`swarmpc.framework.kernel.problem_kernel` after ``U``."""
+        return (
             self.x0,
             self.ref,
             self.horizon,
@@ -286,9 +273,19 @@ class MPCProblem:
             self.nbp,
             self.nbf,
             self.term_params,
-            traj,
-            g,
         )
+
+    # --- numeric evaluation (the shared definition) -----------------------------------
+    def evaluate(self, U: np.ndarray) -> Evaluation:
+        """Cost, rows and violation of the control sequence ``U`` (N_m, n_u)."""
+        U = np.ascontiguousarray(U, dtype=float).reshape(self.control_horizon, self.n_u)
+        traj = np.zeros((self.horizon + 1, self.n_x))
+        g = np.zeros(self.n_rows)
+        if not np.all(np.isfinite(U)):
+            return Evaluation(
+                np.inf, np.inf, np.inf, np.full(self.n_rows, np.inf), np.inf, False, traj * np.nan
+            )
+        jxy, jz = self.kernels.kernel(U, *self._kernel_args(), traj, g)
         viol = float(np.sum(np.maximum(g, 0.0)))
         return Evaluation(
             cost=float(jxy + jz),
@@ -531,8 +528,6 @@ def padded(problem: MPCProblem) -> MPCProblem:
     out.clearance_params = np.asarray(params, dtype=float).reshape(-1, Obstacle.PARAM_WIDTH)
     out.clearance_flags = np.asarray(flags, dtype=float).reshape(-1, 2)
     out.oxy, out.oz, out.nbp, out.nbf = oxy, oz, nbp, nbf
-    out.n_rows = problem.horizon * problem.model.n_constraint_rows + (
-        len(new_kinds) + len(nbp)
-    ) * max(problem.horizon - problem.model.position_delay_steps, 0)
+    out.n_rows = row_count(problem.model, problem.horizon, len(new_kinds), len(nbp))
     out._pa = None
     return out

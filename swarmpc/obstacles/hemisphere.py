@@ -13,7 +13,7 @@ import numpy as np
 
 from swarmpc.framework.geometry import (
     NORM_EPS2,
-    delta_h_target,
+    ball_avoidance,
     ray_foot,
     section_radius,
     velocity_vector,
@@ -105,15 +105,7 @@ class Hemisphere(Obstacle):
         if not within or z_n < self.z or d_hs >= settings.protection_radius + self.radius:
             return Activation(within_detection=within, ray_distance=d_hs)
         r_xy = section_radius(self.radius, z - self.z) if z >= self.z else 0.0
-        xy = (self.x, self.y, r_xy) if r_xy > 0.0 else None
-        zt = delta_h_target(z, self.z, settings.delta_h, settings.delta_h_sign)
-        return Activation(
-            within_detection=True,
-            ray_distance=d_hs,
-            xy_term=xy,
-            z_term=(zt, settings.obstacle_z_weight),
-            mode="avoid",
-        )
+        return ball_avoidance((self.x, self.y, self.z), r_xy, z, d_hs, settings)
 
     def fcl_geometry(self) -> tuple[Any, np.ndarray]:
         """The full sphere: FCL has no half-ball primitive (a convex mesh would not be exact).

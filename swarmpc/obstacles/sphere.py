@@ -10,7 +10,7 @@ import numpy as np
 
 from swarmpc.framework.geometry import (
     NORM_EPS2,
-    delta_h_target,
+    ball_avoidance,
     ray_foot,
     section_radius,
     velocity_vector,
@@ -92,15 +92,7 @@ class Sphere(Obstacle):
         if not within or d_ss >= settings.protection_radius + self.radius:
             return Activation(within_detection=within, ray_distance=d_ss)
         r_xy = section_radius(self.radius, z - self.z)
-        xy = (self.x, self.y, r_xy) if r_xy > 0.0 else None
-        zt = delta_h_target(z, self.z, settings.delta_h, settings.delta_h_sign)
-        return Activation(
-            within_detection=True,
-            ray_distance=d_ss,
-            xy_term=xy,
-            z_term=(zt, settings.obstacle_z_weight),
-            mode="avoid",
-        )
+        return ball_avoidance((self.x, self.y, self.z), r_xy, z, d_ss, settings)
 
     def fcl_geometry(self) -> tuple[Any, np.ndarray]:
         from swarmpc.framework.lazy import require
