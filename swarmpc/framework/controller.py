@@ -17,7 +17,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -90,6 +91,10 @@ class SwarmController:
         Sample period (s).
     seed
         Seed of every random draw (per UAV and step: ``default_rng([seed, k, i])``).
+    problem_hook
+        Called with ``(problem, meta)`` for every subproblem before it is solved, ``meta`` =
+        ``{"k", "uav", "part", "warm_start"}`` (``part`` is ``"xy"``, ``"z"`` or ``"xyz"``):
+        records the MPC instances for the same-instance validation and the benchmarks.
     """
 
     def __init__(
@@ -101,8 +106,10 @@ class SwarmController:
         solver: Solver,
         dt: float,
         seed: int = 0,
+        problem_hook: Callable[[MPCProblem, dict[str, Any]], None] | None = None,
     ) -> None:
         self.model = model
+        self.problem_hook = problem_hook
         self.obstacles = tuple(obstacles)
         self.settings = settings
         self.solver = solver
@@ -209,14 +216,17 @@ class SwarmController:
             # xy subproblem first, with the altitude commands of the shifted previous plan;
             # then z with the new xy commands (section 4.2, semi-decoupled model)
             pxy = self._problem(base, free=(0, 1), ufix=warm, tag=(i, "xy"))
+            self._record(pxy, k, i, warm)
             rxy = self.solver.solve(pxy, warm, rng)
             results.append(rxy)
             pz = self._problem(base, free=(2,), ufix=rxy.U, tag=(i, "z"))
+            self._record(pz, k, i, rxy.U)
             rz = self.solver.solve(pz, rxy.U, rng)
             results.append(rz)
             plan = rz.U
         else:
             pc = self._problem(base, free=tuple(range(self.model.n_u)), ufix=warm, tag=(i, "xyz"))
+            self._record(pc, k, i, warm)
             rc = self.solver.solve(pc, warm, rng)
             results.append(rc)
             plan = rc.U
@@ -248,6 +258,11 @@ class SwarmController:
             solve_time=solve_time,
             results=results,
         )
+
+    def _record(self, problem: MPCProblem, k: int, i: int, warm: np.ndarray) -> None:
+        if self.problem_hook is not None:
+            meta = {"k": k, "uav": i, "part": problem.tag[1], "warm_start": warm.copy()}
+            self.problem_hook(problem, meta)
 
     def _fallback(
         self,

@@ -83,10 +83,14 @@ def numba_kernels(
         g["sdf_dispatch"] = _numba_dispatch([specialise(k.sdf, "numba") for k in kinds])
         g["wrap_angle"] = specialise(_k.wrap_angle, "numba")
         g["safe_inv"] = specialise(_k.safe_inv, "numba")
-        kern = specialise(_k.problem_kernel, "numba", g)
-        dec = specialise(_k.decode, "numba", g)
+        # inlined at numba-IR level into member_eval and the search loops: saves passing the
+        # ~20 argument arrays per candidate (measured: 0.97 -> 0.69 us per evaluation)
+        kern = specialise(_k.problem_kernel, "numba", g, inline="always")
+        dec = specialise(_k.decode, "numba", g, inline="always")
         enc = specialise(_k.encode, "numba", g)
-        mev = specialise(_k.member_eval, "numba", {"decode": dec, "problem_kernel": kern})
+        mev = specialise(
+            _k.member_eval, "numba", {"decode": dec, "problem_kernel": kern}, inline="always"
+        )
         out = CompiledKernels(kernel=kern, member_eval=mev, decode=dec, encode=enc)
         _NUMBA[key] = out
         return out

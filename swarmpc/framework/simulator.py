@@ -89,6 +89,7 @@ def simulate(
     solver_name: str | None = None,
     seed: int | None = None,
     on_step: Callable[[int, RunResult], None] | None = None,
+    problem_hook: Callable[[Any, dict[str, Any]], None] | None = None,
 ) -> RunResult:
     """Run the closed loop of ``scenario``.
 
@@ -114,7 +115,8 @@ def simulate(
     model, dt, n, K = sc.model, sc.dt, sc.n_uav, sc.n_steps
     hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = SwarmController(
-        model=model, obstacles=sc.obstacles, settings=sc.mpc, solver=solver, dt=dt, seed=seed
+        model=model, obstacles=sc.obstacles, settings=sc.mpc, solver=solver, dt=dt, seed=seed,
+        problem_hook=problem_hook,
     )
     leader = sc.leader.states(K + hmax + 1)
     times_all = dt * np.arange(K + hmax + 1)
