@@ -25,6 +25,7 @@ _COMMANDS = {
     "plugins": "swarmpc.commands.plugins_cmd:cmd_plugins",
     "run": "swarmpc.commands.run_cmd:cmd_run",
     "plot": "swarmpc.commands.run_cmd:cmd_plot",
+    "animate": "swarmpc.commands.animate_cmd:cmd_animate",
 }
 
 
@@ -48,6 +49,11 @@ def build_parser() -> argparse.ArgumentParser:
     ssub.add_parser("list", help="list the shipped scenarios")
     show = ssub.add_parser("show", help="print a shipped scenario as TOML")
     show.add_argument("name", nargs="?", default="paper")
+    gen = ssub.add_parser("generate", help="write a seeded generated scenario (large swarms)")
+    gen.add_argument("--uavs", type=int, required=True, help="number of UAVs N (>= 1)")
+    gen.add_argument("--obstacles", type=int, default=0, help="number of obstacles M (>= 0)")
+    gen.add_argument("--seed", type=int, default=0, help="generator seed")
+    gen.add_argument("--out", default=None, help="TOML file to write (default: stdout)")
 
     sub.add_parser("plugins", help="list every registered plugin and where it came from")
 
@@ -63,6 +69,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="redraw the figures of a result directory")
     pl.add_argument("directory")
     pl.add_argument("--svg", action="store_true", help="also write SVG")
+
+    an = sub.add_parser("animate", help="write a 3D animation (GIF, or MP4 with ffmpeg)")
+    an.add_argument("directory")
+    an.add_argument("--out", default=None, help="output file (default: DIR/flight.gif|mp4)")
+    an.add_argument("--format", choices=("auto", "gif", "mp4"), default="auto")
+    an.add_argument("--fps", type=int, default=10, help="frames per second (1..60)")
+    an.add_argument("--every", type=int, default=2, help="draw every N-th sample (>= 1)")
     return p
 
 

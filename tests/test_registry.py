@@ -34,6 +34,7 @@ BUILTIN_NAMES = {
     "apcmpio",
     "pso",
     "ipopt",
+    "apcmpio+ipopt",
 }
 
 
@@ -110,7 +111,7 @@ def test_builtins_are_known_without_installed_metadata(eps):
 def test_own_entry_points_are_the_builtins_not_duplicates(eps):
     for group, table in BUILTINS.items():
         eps.extend(ep(n, t, group, dist="swarmpc", version="0.1.0") for n, t in table.items())
-    assert registry.solvers.names() == ["apcmpio", "cmpio", "ipopt", "pio", "pso"]
+    assert registry.solvers.names() == ["apcmpio", "apcmpio+ipopt", "cmpio", "ipopt", "pio", "pso"]
     assert all(r.conflict is None and r.origin == "builtin" for r in registry.solvers.entries())
 
 
@@ -208,7 +209,7 @@ def test_unknown_name_lists_known_names_and_suggests(eps):
     with pytest.raises(PluginError) as exc:
         registry.solvers.get("apcmpoi")
     assert str(exc.value) == (
-        "unknown solver 'apcmpoi'; known: apcmpio, cmpio, ipopt, pio, pso; did you mean 'apcmpio'?"
+        "unknown solver 'apcmpoi'; known: apcmpio, apcmpio+ipopt, cmpio, ipopt, pio, pso; did you mean 'apcmpio'?"
     )
     with pytest.raises(PluginError, match="did you mean 'sphere'"):
         registry.obstacles.get("Sphere")
@@ -257,7 +258,15 @@ def test_entry_points_discovered_once_and_loaded_lazily(eps, monkeypatch):
     eps.append(ep("third_party", "plugin_fixtures:GoodSolver"))
     eps.append(ep("integrator", "plugin_fixtures:IntegratorModel", group="swarmpc.models"))
     assert "third_party" in registry.solvers
-    assert registry.solvers.names() == ["apcmpio", "cmpio", "ipopt", "pio", "pso", "third_party"]
+    assert registry.solvers.names() == [
+        "apcmpio",
+        "apcmpio+ipopt",
+        "cmpio",
+        "ipopt",
+        "pio",
+        "pso",
+        "third_party",
+    ]
     rec = {r.name: r for r in registry.solvers.entries()}["third_party"]
     assert (rec.origin, rec.target, rec.loaded) == (
         "entry point (fakeplug 1.2)",

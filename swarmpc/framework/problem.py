@@ -104,6 +104,24 @@ def row_count(model: MotionModel, horizon: int, n_clearance: int, n_neighbours: 
     )
 
 
+def deb_better(a: Any, b: Any) -> bool:
+    """Deb's feasibility rule: is ``a`` better than ``b``?
+
+    Feasible beats infeasible; among feasible the lower cost; among infeasible the lower
+    violation. ``a`` and ``b`` have ``feasible``, ``violation`` and a cost as ``cost``
+    (:class:`Evaluation`) or ``fun`` (:class:`~swarmpc.framework.protocols.SolveResult`).
+    """
+    if a.feasible and b.feasible:
+        return _cost(a) < _cost(b)
+    if a.feasible != b.feasible:
+        return bool(a.feasible)
+    return a.violation < b.violation
+
+
+def _cost(r: Any) -> float:
+    return float(r.cost if hasattr(r, "cost") else r.fun)
+
+
 @dataclasses.dataclass(frozen=True)
 class Evaluation:
     """Cost and constraint rows of one control sequence under the shared definition.

@@ -275,6 +275,8 @@ class Solver(abc.ABC):
     """
 
     name: ClassVar[str] = ""
+    #: decoupling used when the settings say ``"auto"`` (``"semi"`` or ``"coupled"``)
+    preferred_decoupling: ClassVar[str] = "semi"
 
     @abc.abstractmethod
     def solve(

@@ -89,6 +89,7 @@ BUILTINS: Mapping[str, Mapping[str, str]] = MappingProxyType(
                 "apcmpio": "swarmpc.solvers.pio_family:APCMPIO",
                 "pso": "swarmpc.solvers.pso:PSO",
                 "ipopt": "swarmpc.solvers.ipopt:IpoptSolver",
+                "apcmpio+ipopt": "swarmpc.solvers.hybrid:APCMPIOThenIpopt",
             }
         ),
     }

@@ -47,12 +47,16 @@ TRAJECTORY_COLUMNS = (
 )
 
 
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
+def atomic_write(path: Path, data: str | bytes) -> None:
+    """Write ``data`` (text as UTF-8, or bytes) to ``path`` atomically."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.write(text)
+    if isinstance(data, bytes):
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+    else:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(data)
     os.replace(tmp, path)
 
 

@@ -12,7 +12,7 @@ from typing import Literal
 
 from swarmpc.framework.errors import ConfigurationError
 
-Decoupling = Literal["semi", "coupled"]
+Decoupling = Literal["auto", "semi", "coupled"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -50,7 +50,11 @@ class MPCSettings:
     decoupling
         ``"semi"``: the paper's xy and z subproblems solved one after the other (xy first,
         with the altitude commands of the shifted previous plan; then z with the new xy
-        plan); ``"coupled"``: all three controls jointly.
+        plan); ``"coupled"``: all three controls jointly; ``"auto"`` (default): the solver's
+        ``preferred_decoupling`` (the PIO family and PSO: ``"semi"`` as in the paper; IPOPT:
+        ``"coupled"``; measured on the paper run, semi-decoupled IPOPT hugs the clearance of
+        the xy subproblem with a fixed altitude plan and flew 11 m into mountain area 2,
+        coupled IPOPT kept every clearance).
     ray_only
         Use the velocity ray ahead of the UAV, not the whole line, for d^ss, d^cs, d^hs and
         z_n (READING.md). True.
@@ -100,7 +104,7 @@ class MPCSettings:
     delta_lambda_max: float = 4.0
     protection_radius: float = 2.0
     detection_distance: float = 105.0
-    decoupling: Decoupling = "semi"
+    decoupling: Decoupling = "auto"
     ray_only: bool = True
     delta_h_sign: Literal["away_from_centre", "up"] = "away_from_centre"
     detection_rule: Literal["avoidance_term_on", "within_distance"] = "avoidance_term_on"
@@ -159,7 +163,7 @@ class MPCSettings:
                 "mpc.detection_distance",
             )
         choices = {
-            "decoupling": ("semi", "coupled"),
+            "decoupling": ("auto", "semi", "coupled"),
             "delta_h_sign": ("away_from_centre", "up"),
             "detection_rule": ("avoidance_term_on", "within_distance"),
             "intrusion_rule": ("no_growth", "strict"),

@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.problem import deb_better
 from swarmpc.framework.protocols import Solver, SolveResult
 
 #: IPOPT return statuses that count as converged
@@ -42,15 +43,22 @@ class IpoptSolver(Solver):
         Reuse the multipliers of the previous solve of the same UAV subproblem and structure.
     print_level
         IPOPT print level (0 = silent).
+    retry_cold
+        When the warm-started solve ends at an infeasible (or non-finite) point, solve once
+        more from the hold-the-state plan without multipliers (documented fallback: on the
+        paper run some warm-started "Infeasible_Problem_Detected" statuses were local failures
+        that the cold start resolves).
     """
 
     name: ClassVar[str] = "ipopt"
+    preferred_decoupling: ClassVar[str] = "coupled"
     max_iter: int = 200
     max_wall_time: float = 1.0
     tol: float = 1e-8
     constr_viol_tol: float = 1e-8
     warm_start_multipliers: bool = True
     print_level: int = 0
+    retry_cold: bool = True
     _state: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -102,40 +110,35 @@ class IpoptSolver(Solver):
         guess = problem.hold_plan() if warm_start is None else np.asarray(warm_start, float)
         if guess.shape != (problem.control_horizon, problem.n_u) or not np.all(np.isfinite(guess)):
             guess = problem.hold_plan()
-        x0 = problem.free_part(guess)
-        args: dict[str, Any] = {
-            "x0": x0,
-            "p": sproblem.parameter_vector(),
-            "lbg": -np.inf,
-            "ubg": 0.0,
-        }
+        p = sproblem.parameter_vector()
         mkey = (getattr(problem, "tag", None), key)
         mults = self._state.setdefault("multipliers", {})
-        if self.warm_start_multipliers and mkey in mults:
-            args["lam_g0"], args["lam_x0"] = mults[mkey]
-        with self._state["lock"]:
-            try:
-                sol = solver(**args)
-                stats = solver.stats()
-                status = str(stats.get("return_status", "unknown"))
-                nit = int(stats.get("iter_count", 0))
-                x = np.array(sol["x"], dtype=float).ravel()
-                if self.warm_start_multipliers:
-                    mults[mkey] = (np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel())
-            except RuntimeError as exc:  # CasADi raises on evaluation errors
-                status, nit, x = f"error: {exc}".splitlines()[0], 0, np.full(x0.shape, np.nan)
-        converged = status in SUCCESS_STATUSES
+        warm_mults = mults.get(mkey) if self.warm_start_multipliers else None
+        status, nit, x, lam = self._run(solver, problem.free_part(guess), p, warm_mults)
         candidates = []
         if np.all(np.isfinite(x)):
             candidates.append((problem.full_controls(x), None))
+        first_feasible = bool(candidates) and problem.evaluate(candidates[0][0]).feasible
+        if self.retry_cold and not first_feasible:
+            status2, nit2, x2, lam2 = self._run(solver, problem.free_part(problem.hold_plan()), p)
+            nit += nit2
+            if np.all(np.isfinite(x2)):
+                candidates.append((problem.full_controls(x2), "cold_restart"))
+            if status2 in SUCCESS_STATUSES:
+                status, lam = status2, lam2
+        if lam is not None and self.warm_start_multipliers:
+            mults[mkey] = lam
+        converged = status in SUCCESS_STATUSES
         candidates.append((guess, "warm_start"))
         best_U, best_ev, fallback = None, None, None
         for U, tag in candidates:
             ev = problem.evaluate(U)
-            if best_ev is None or _better(ev, best_ev):
+            if best_ev is None or deb_better(ev, best_ev):
                 best_U, best_ev, fallback = U, ev, tag
         if best_ev is not None and not best_ev.feasible:
             fallback = "least_violation"
+        elif fallback == "cold_restart":
+            fallback = None  # a converged cold start is IPOPT's own answer
         return SolveResult(
             x=problem.free_part(best_U),
             U=best_U,
@@ -154,11 +157,21 @@ class IpoptSolver(Solver):
             trajectory=best_ev.trajectory,
         )
 
-
-def _better(a: Any, b: Any) -> bool:
-    """Deb's rule on two Evaluations."""
-    if a.feasible and b.feasible:
-        return a.cost < b.cost
-    if a.feasible != b.feasible:
-        return a.feasible
-    return a.violation < b.violation
+    def _run(self, solver: Any, x0: np.ndarray, p: np.ndarray, mults: tuple | None = None):
+        """One nlpsol call: (status, iterations, x, (lam_g, lam_x) or None)."""
+        args: dict[str, Any] = {"x0": x0, "p": p, "lbg": -np.inf, "ubg": 0.0}
+        if mults is not None:
+            args["lam_g0"], args["lam_x0"] = mults
+        with self._state["lock"]:
+            try:
+                sol = solver(**args)
+            except RuntimeError as exc:  # CasADi raises on evaluation errors
+                return f"error: {exc}".splitlines()[0], 0, np.full(x0.shape, np.nan), None
+            stats = solver.stats()
+        lam = (np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel())
+        return (
+            str(stats.get("return_status", "unknown")),
+            int(stats.get("iter_count", 0)),
+            np.array(sol["x"], dtype=float).ravel(),
+            lam,
+        )

@@ -1,0 +1,194 @@
+"""Same-instance comparison: recorded MPC instances re-solved by every solver (issue 5).
+
+For each recorded instance every solver under test solves the problem from the warm start
+the closed loop gave it. The reference is the best cost found on the instance: by the solvers
+under test and by IPOPT started from the warm start, from the hold-the-state plan and from
+every solver's answer (a multi-start IPOPT). Costs and violations come from the shared problem
+definition (:meth:`swarmpc.framework.problem.MPCProblem.evaluate`) whatever produced the plan.
+
+Per instance and solver: cost, gap ``(J - J_best) / max(|J_best|, gap_epsilon)`` (feasible
+answers only), violation, feasibility, fallback, status and solve time. Counts per solver:
+
+``infeasible_instances``
+    instances where a feasible plan is known but the solver's answer is infeasible;
+``hard_violations``
+    instances where the solver's answer violates a hard constraint at all.
+
+Each instance is an independent task (:func:`solve_instance`), so the comparison runs on any
+:class:`concurrent.futures.Executor` with identical results: solvers are built per process
+and every random draw is seeded by (seed, instance index, solver position).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Iterable, Sequence
+from concurrent.futures import Executor
+from typing import Any
+
+import numpy as np
+
+from swarmpc.framework.problem import deb_better
+from swarmpc.framework.protocols import Solver
+from swarmpc.validation.instances import PHASES, Instance
+
+#: name of the multi-start IPOPT reference in the result rows
+REFERENCE = "reference"
+_SOLVERS: dict[tuple, Solver] = {}
+
+
+def replay_solver(name: str) -> Solver:
+    """The registered solver ``name`` configured for instance replay (cached per process).
+
+    IPOPT's multiplier warm start carries state from one solve of a UAV to the next in the
+    closed loop; replayed instances are independent, so it is switched off.
+    """
+    key = ("solver", name)
+    if key not in _SOLVERS:
+        from swarmpc.framework.simulator import make_solver
+
+        opts = {"warm_start_multipliers": False} if name == "ipopt" else {}
+        _SOLVERS[key] = make_solver(name, opts)
+    return _SOLVERS[key]
+
+
+def reference_solver() -> Solver:
+    """IPOPT as used for the multi-start reference (tight tolerance, no retries)."""
+    key = ("reference",)
+    if key not in _SOLVERS:
+        from swarmpc.solvers.ipopt import IpoptSolver
+
+        _SOLVERS[key] = IpoptSolver(
+            warm_start_multipliers=False, retry_cold=False, max_iter=500, max_wall_time=5.0
+        )
+    return _SOLVERS[key]
+
+
+def _row(inst: Instance, solver: str, res: Any) -> dict[str, Any]:
+    return {
+        "instance": inst.index,
+        "k": inst.k,
+        "t": inst.t,
+        "uav": inst.uav,
+        "part": inst.part,
+        "phase": inst.phase,
+        "solver": solver,
+        "cost": float(res.fun),
+        "violation": float(res.violation),
+        "feasible": bool(res.feasible),
+        "fallback": res.fallback or "",
+        "status": str(res.status),
+        "time_ms": 1e3 * float(res.wall_time),
+    }
+
+
+def solve_instance(
+    inst: Instance, solver_names: Sequence[str], seed: int = 0, gap_epsilon: float = 1e-6
+) -> list[dict[str, Any]]:
+    """Solve one instance with every solver and the reference; rows with gaps filled in.
+
+    Parameters
+    ----------
+    inst
+        The recorded instance.
+    solver_names
+        Registered solver names under test.
+    seed
+        Seed of the random draws (with the instance index and the solver position).
+    gap_epsilon
+        Floor of the gap's denominator.
+
+    Returns
+    -------
+    list of dict
+        One row per solver, then the reference row (``solver == "reference"``).
+    """
+    p = inst.problem
+    rows, plans = [], [inst.warm_start, p.hold_plan()]
+    for j, name in enumerate(solver_names):
+        rng = np.random.default_rng([seed, inst.index, j])
+        res = replay_solver(name).solve(p, inst.warm_start, rng)
+        rows.append(_row(inst, name, res))
+        plans.append(res.U)
+    ref = reference_solver()
+    best = None
+    for U in plans:
+        r = ref.solve(p, U, np.random.default_rng(0))
+        if best is None or deb_better(r, best):
+            best = r
+    ref_row = _row(inst, REFERENCE, best)
+    feasible_costs = [r["cost"] for r in rows + [ref_row] if r["feasible"]]
+    j_best = min(feasible_costs) if feasible_costs else float("nan")
+    for r in rows + [ref_row]:
+        r["best_cost"] = j_best
+        ok = r["feasible"] and np.isfinite(j_best)
+        r["gap"] = (r["cost"] - j_best) / max(abs(j_best), gap_epsilon) if ok else float("nan")
+    return rows + [ref_row]
+
+
+def compare(
+    instances: Iterable[Instance],
+    solver_names: Sequence[str],
+    *,
+    seed: int = 0,
+    executor: Executor | None = None,
+    chunksize: int = 8,
+) -> list[dict[str, Any]]:
+    """Rows of :func:`solve_instance` over all ``instances`` (in instance order).
+
+    ``executor``: any :class:`concurrent.futures.Executor` (process pool, Dask's
+    ``client.get_executor()``); None runs in this process.
+    """
+    task = functools.partial(solve_instance, solver_names=tuple(solver_names), seed=seed)
+    insts = list(instances)
+    if executor is None:
+        parts = map(task, insts)
+    else:
+        try:
+            parts = executor.map(task, insts, chunksize=chunksize)
+        except TypeError:  # executors without chunksize
+            parts = executor.map(task, insts)
+    return [row for part in parts for row in part]
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    if len(values) == 0:
+        return {k: float("nan") for k in ("median", "p90", "p95", "p99", "max")}
+    q = np.percentile(values, [50, 90, 95, 99, 100])
+    return dict(zip(("median", "p90", "p95", "p99", "max"), (float(v) for v in q), strict=True))
+
+
+def summarise(rows: Sequence[dict[str, Any]], tolerance: float = 1e-6) -> dict[str, Any]:
+    """Per solver (and per phase): gap distribution, infeasibility counts, solve time.
+
+    Returns the ``validation.json`` layout: ``{"instances": N, "<solver>": {"gap_median",
+    "gap_p90", "gap_p95", "gap_p99", "gap_max", "infeasible_instances", "hard_violations",
+    "time_median_ms", "time_p95_ms", "by_phase": {phase: {...}}}}``; gaps are fractions.
+    """
+    n = len({r["instance"] for r in rows})
+    out: dict[str, Any] = {"instances": n}
+    for name in dict.fromkeys(r["solver"] for r in rows):
+        mine = [r for r in rows if r["solver"] == name]
+        out[name] = _solver_summary(mine, tolerance)
+        out[name]["by_phase"] = {
+            ph: _solver_summary([r for r in mine if r["phase"] == ph], tolerance)
+            for ph in PHASES
+            if any(r["phase"] == ph for r in mine)
+        }
+    return out
+
+
+def _solver_summary(rows: Sequence[dict[str, Any]], tolerance: float) -> dict[str, Any]:
+    gaps = np.array([r["gap"] for r in rows if np.isfinite(r["gap"])])
+    times = np.array([r["time_ms"] for r in rows])
+    st = _stats(gaps)
+    return {
+        "n": len(rows),
+        **{f"gap_{k}": v for k, v in st.items()},
+        "infeasible_instances": int(
+            sum(1 for r in rows if not r["feasible"] and np.isfinite(r["best_cost"]))
+        ),
+        "hard_violations": int(sum(1 for r in rows if r["violation"] > tolerance)),
+        "time_median_ms": float(np.median(times)) if len(times) else float("nan"),
+        "time_p95_ms": float(np.percentile(times, 95)) if len(times) else float("nan"),
+    }

@@ -1,0 +1,146 @@
+"""Same-instance validation: recorded instances, re-solves, gaps, the hybrid solver."""
+
+from __future__ import annotations
+
+import pickle
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.scenario import load_scenario
+from swarmpc.validation.instances import (
+    PHASES,
+    classify,
+    load_instances,
+    record_instances,
+    save_instances,
+)
+from swarmpc.validation.same_instance import REFERENCE, compare, replay_solver, summarise
+
+DURATION = 6.0  # s: 12 steps of the paper scenario
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    sc = load_scenario(None, overrides=[f"scenario.duration_s={DURATION}"])
+    insts, run = record_instances(sc, every=3)
+    return sc, insts, run
+
+
+def _time_free(rows):
+    return [{k: v for k, v in r.items() if k != "time_ms"} for r in rows]
+
+
+def test_every_step_and_subproblem_is_recorded(recorded):
+    sc, insts, run = recorded
+    steps = [k for k in range(run.steps_done) if k % 3 == 0]
+    # semi-decoupled (the apcmpio default): an xy and a z subproblem per UAV and kept step
+    assert len(insts) == len(steps) * sc.n_uav * 2
+    assert [i.index for i in insts] == list(range(len(insts)))
+    assert sorted({i.k for i in insts}) == steps
+    assert {i.part for i in insts} == {"xy", "z"}
+    # the instance holds the state the UAV had at k
+    for inst in insts:
+        np.testing.assert_array_equal(inst.problem.x0, run.states[inst.k, inst.uav])
+
+
+def test_phase_rule():
+    sc = load_scenario(None, overrides=[f"scenario.duration_s={DURATION}"])
+    change = sc.formation.change_times[0]
+
+    class P:  # the attributes classify reads
+        horizon, dt = 6, 0.5
+        oxy = np.zeros((0, 4))
+        oz = np.zeros((0, 3))
+
+    assert classify(P, change - 3.0 - 0.01, [change], 10.0) == "open flight"
+    assert classify(P, change - 3.0, [change], 10.0) == "formation change"
+    assert classify(P, change + 10.0, [change], 10.0) == "formation change"
+    assert classify(P, change + 10.01, [change], 10.0) == "open flight"
+    P.oz = np.ones((1, 3))
+    assert classify(P, change, [change], 10.0) == "obstacle nearby"
+    assert set(PHASES) == {"open flight", "obstacle nearby", "formation change"}
+
+
+def test_saved_instances_read_back_to_the_same_problem(recorded, tmp_path):
+    _, insts, _ = recorded
+    path = save_instances(insts[:5], tmp_path / "inst.pkl")
+    back = load_instances(path)
+    for a, b in zip(insts[:5], back, strict=True):
+        ea, eb = a.problem.evaluate(a.warm_start), b.problem.evaluate(b.warm_start)
+        assert ea.cost == eb.cost and ea.violation == eb.violation
+    (tmp_path / "bad.pkl").write_bytes(pickle.dumps({"version": 99}))
+    with pytest.raises(ConfigurationError, match="not a swarmpc instance file"):
+        load_instances(tmp_path / "bad.pkl")
+    with pytest.raises(ConfigurationError, match="no such instance file"):
+        load_instances(tmp_path / "missing.pkl")
+
+
+def test_bad_every_is_a_configuration_error():
+    sc = load_scenario(None, overrides=["scenario.duration_s=1.0"])
+    with pytest.raises(ConfigurationError, match="every: must be an integer >= 1"):
+        record_instances(sc, every=0)
+
+
+def test_gaps_against_the_multistart_ipopt_reference(recorded):
+    _, insts, _ = recorded
+    sub = insts[:: max(1, len(insts) // 12)]
+    rows = compare(sub, ["apcmpio", "ipopt"])
+    assert len(rows) == 3 * len(sub)
+    for inst in sub:
+        mine = {r["solver"]: r for r in rows if r["instance"] == inst.index}
+        ref = mine[REFERENCE]
+        # the reference's figures are the shared definition's (recomputed here)
+        assert ref["best_cost"] <= min(r["cost"] for r in mine.values() if r["feasible"]) + 1e-12
+        for r in mine.values():
+            if r["feasible"]:
+                assert r["gap"] >= -1e-12
+        # whenever APCMPIO finds a feasible plan, IPOPT's multi-start reference does too
+        if mine["apcmpio"]["feasible"]:
+            assert ref["feasible"]
+    summary = summarise(rows)
+    assert summary["instances"] == len(sub)
+    gaps = [r["gap"] for r in rows if r["solver"] == "apcmpio" and np.isfinite(r["gap"])]
+    assert summary["apcmpio"]["gap_median"] == pytest.approx(float(np.median(gaps)))
+    assert summary["apcmpio"]["gap_max"] == pytest.approx(max(gaps))
+    # APCMPIO is within a few percent of the optimum on the median instance (issue 3)
+    assert summary["apcmpio"]["gap_median"] < 0.05
+
+
+def test_same_rows_in_a_process_pool_as_in_process(recorded):
+    _, insts, _ = recorded
+    sub = insts[:4]
+    here = compare(sub, ["apcmpio", "pso"], seed=3)
+    again = compare(sub, ["apcmpio", "pso"], seed=3)
+    assert _time_free(here) == _time_free(again)
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        there = compare(sub, ["apcmpio", "pso"], seed=3, executor=pool, chunksize=2)
+    assert _time_free(here) == _time_free(there)
+
+
+def test_hybrid_is_never_worse_than_its_apcmpio_stage(recorded):
+    _, insts, _ = recorded
+    hybrid, apc = replay_solver("apcmpio+ipopt"), replay_solver("apcmpio")
+    improved = 0
+    for inst in insts[::5]:
+        a = apc.solve(inst.problem, inst.warm_start, np.random.default_rng(7))
+        h = hybrid.solve(inst.problem, inst.warm_start, np.random.default_rng(7))
+        assert np.all(np.isfinite(h.U))
+        if a.feasible:
+            assert h.feasible
+            assert h.fun <= a.fun + 1e-12
+            improved += h.fun < a.fun - 1e-9
+        # the reported cost is the shared definition's cost of the returned plan
+        assert h.fun == pytest.approx(inst.problem.evaluate(h.U).cost, rel=1e-12)
+    assert improved >= 1  # IPOPT's polish lowers the cost somewhere
+
+
+def test_hybrid_rejects_unknown_stage_options():
+    from swarmpc.framework.simulator import make_solver
+
+    with pytest.raises(ConfigurationError, match="solver.options.ipopt"):
+        make_solver("apcmpio+ipopt", {"ipopt": {"max_iterations": 3}})
+    with pytest.raises(ConfigurationError, match="solver.options.apcmpio"):
+        make_solver("apcmpio+ipopt", {"apcmpio": 5})
