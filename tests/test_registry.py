@@ -209,7 +209,8 @@ def test_unknown_name_lists_known_names_and_suggests(eps):
     with pytest.raises(PluginError) as exc:
         registry.solvers.get("apcmpoi")
     assert str(exc.value) == (
-        "unknown solver 'apcmpoi'; known: apcmpio, apcmpio+ipopt, cmpio, ipopt, pio, pso; did you mean 'apcmpio'?"
+        "unknown solver 'apcmpoi'; known: apcmpio, apcmpio+ipopt, cmpio, ipopt, pio, pso; "
+        "did you mean 'apcmpio'?"
     )
     with pytest.raises(PluginError, match="did you mean 'sphere'"):
         registry.obstacles.get("Sphere")
