@@ -26,6 +26,8 @@ _COMMANDS = {
     "run": "swarmpc.commands.run_cmd:cmd_run",
     "plot": "swarmpc.commands.run_cmd:cmd_plot",
     "animate": "swarmpc.commands.animate_cmd:cmd_animate",
+    "validate": "swarmpc.commands.validate_cmd:cmd_validate",
+    "verify": "swarmpc.commands.verify_cmd:cmd_verify",
 }
 
 
@@ -76,6 +78,30 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--format", choices=("auto", "gif", "mp4"), default="auto")
     an.add_argument("--fps", type=int, default=10, help="frames per second (1..60)")
     an.add_argument("--every", type=int, default=2, help="draw every N-th sample (>= 1)")
+
+    va = sub.add_parser(
+        "validate", help="compare solvers: same MPC instances against IPOPT, and closed loops"
+    )
+    va.add_argument("scenario", nargs="?", default=None, help="TOML file or shipped name")
+    va.add_argument(
+        "--solvers",
+        default="pso,pio,cmpio,apcmpio,ipopt,apcmpio+ipopt",
+        help="comma-separated solver names",
+    )
+    va.add_argument("--seeds", type=int, default=20, help="closed-loop seeds per solver (>= 1)")
+    va.add_argument("--out", default=None, help="report directory (default: validation/<scenario>)")
+    va.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    va.add_argument("--workers", type=int, default=None, help="local worker processes (>= 1)")
+    va.add_argument("--scheduler", default=None, help="Dask scheduler address, or 'local'")
+    va.add_argument("--every", type=int, default=2, help="record every N-th step's instances")
+    va.add_argument("--skip-closed-loop", action="store_true", help="same-instance part only")
+    va.add_argument("--skip-instances", action="store_true", help="closed-loop part only")
+    va.add_argument("--faults", action="store_true", help="communication-fault sweep instead")
+    va.add_argument("--quiet", action="store_true", help="no progress output")
+
+    ve = sub.add_parser("verify", help="re-simulate a result directory and certify its safety")
+    ve.add_argument("directory")
+    ve.add_argument("--json", default=None, help="also write the certificate as JSON here")
     return p
 
 
