@@ -51,16 +51,47 @@ def _description(name: str) -> str:
     return desc if isinstance(desc, str) else ""
 
 
+#: generator argument -> the ``scenario generate`` option that sets it (for error messages)
+_GENERATE_OPTIONS = {"n_uav": "--uavs", "n_obstacles": "--obstacles", "seed": "--seed"}
+
+
+def _generate(args: argparse.Namespace) -> int:
+    """``scenario generate``: write a seeded generated scenario to ``--out`` or stdout."""
+    from swarmpc.framework.generator import generate_scenario_text
+
+    try:
+        text = generate_scenario_text(args.uavs, args.obstacles, args.seed)
+    except ConfigurationError as exc:
+        option = _GENERATE_OPTIONS.get(exc.path or "", exc.path)
+        raise ConfigurationError(exc.reason, option, exc.source) from None
+    out = getattr(args, "out", None)
+    if out is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        with open(out, "w", encoding="utf-8") as fh:
+            fh.write(text)
+    except OSError as exc:
+        raise ConfigurationError(f"cannot write: {exc.strerror or exc}", "--out", out) from None
+    print(f"wrote {out} ({args.uavs} UAVs, {args.obstacles} obstacles, seed {args.seed})")
+    return 0
+
+
 def cmd_scenario(args: argparse.Namespace) -> int:
-    """``scenario list``: shipped names and descriptions; ``scenario show NAME``: its TOML.
+    """``scenario list``: shipped names and descriptions; ``scenario show NAME``: its TOML;
+    ``scenario generate --uavs N [--obstacles M] [--seed S] [--out FILE]``: a generated one.
 
     ``show`` prints the shipped file verbatim (comments included), so that
-    ``swarmpc scenario show paper > my.toml`` gives an editable copy.
+    ``swarmpc scenario show paper > my.toml`` gives an editable copy. ``generate`` writes the
+    TOML of :func:`swarmpc.framework.generator.generate_scenario_text` to ``FILE`` (or stdout);
+    a bad argument is reported under its option's name (``--uavs: must be ...``).
 
     Parameters
     ----------
     args
-        ``args.scenario_command`` (``"list"`` or ``"show"``) and, for ``show``, ``args.name``.
+        ``args.scenario_command`` (``"list"``, ``"show"`` or ``"generate"``); for ``show``
+        ``args.name``; for ``generate`` ``args.uavs``, ``args.obstacles``, ``args.seed``,
+        ``args.out``.
 
     Returns
     -------
@@ -79,6 +110,8 @@ def cmd_scenario(args: argparse.Namespace) -> int:
     if command == "show":
         sys.stdout.write(shipped_scenario_text(getattr(args, "name", None) or "paper"))
         return 0
+    if command == "generate":
+        return _generate(args)
     raise ConfigurationError(
-        f"unknown scenario subcommand {command!r} (allowed: list, show)", "scenario"
+        f"unknown scenario subcommand {command!r} (allowed: list, show, generate)", "scenario"
     )

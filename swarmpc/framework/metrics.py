@@ -60,6 +60,53 @@ def formed_times(run: Any, threshold: float = 1.0) -> list[dict]:
     return out
 
 
+def formation_gaps(run: Any, threshold: float = 1.0, min_samples: int = 2) -> list[dict]:
+    """Intervals in which a formed formation was lost and when it was regained.
+
+    Within each formation phase, after the first time every UAV is within ``threshold`` m of
+    its slot horizontally (:func:`formed_times`), a gap starts at the first sample where some
+    UAV is farther and ends at the next sample where all are within again (``regained_at`` is
+    None if never). Gaps shorter than ``min_samples`` samples are ignored (noise at the
+    threshold). ``obstacles``: names of the obstacles whose avoidance terms were on during the
+    gap (the cause, e.g. the thunderstorm areas the formation splits around).
+    """
+    e_xy, _ = formation_errors(run)
+    K = run.steps_done
+    t = run.times[: K + 1]
+    ok = np.all(e_xy <= threshold, axis=1)
+    out = []
+    for ph in run.scenario.formation.phases:
+        idx = np.where((t >= ph.t_start - 1e-9) & (t < ph.t_end + 1e-9))[0]
+        formed = idx[ok[idx]]
+        if not len(formed):
+            continue
+        i = int(formed[0])
+        last = int(idx[-1])
+        while i <= last:
+            if ok[i]:
+                i += 1
+                continue
+            j = i
+            while j <= last and not ok[j]:
+                j += 1
+            if j - i >= min_samples:
+                names: set[str] = set()
+                for kk in range(i, min(j, K)):
+                    for act in run.active[kk]:
+                        names.update(name for name, _mode in act)
+                out.append(
+                    {
+                        "shape": ph.shape,
+                        "lost_at": float(t[i]),
+                        "regained_at": float(t[j]) if j <= last else None,
+                        "max_error_m": float(e_xy[i:j].max()),
+                        "obstacles": sorted(names),
+                    }
+                )
+            i = j
+    return out
+
+
 def run_metrics(run: Any) -> dict:
     """The summary metrics of a run (all from the recorded states and the one geometry)."""
     sc = run.scenario
@@ -115,6 +162,7 @@ def run_metrics(run: Any) -> dict:
         "formation_error_z_final_m": float(np.abs(e_z[-1]).max()),
         "formation_error_z_max_m": float(np.abs(e_z).max()),
         "formed": formed_times(run),
+        "formation_gaps": formation_gaps(run),
         "horizon_switches": switches,
         "horizon_values": sorted({int(h) for h in np.unique(run.horizon[:K])}) if K else [],
         "solve_time_median_s": float(np.nanmedian(st_t)) if K else None,
