@@ -115,7 +115,12 @@ def simulate(
     model, dt, n, K = sc.model, sc.dt, sc.n_uav, sc.n_steps
     hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = SwarmController(
-        model=model, obstacles=sc.obstacles, settings=sc.mpc, solver=solver, dt=dt, seed=seed,
+        model=model,
+        obstacles=sc.obstacles,
+        settings=sc.mpc,
+        solver=solver,
+        dt=dt,
+        seed=seed,
         problem_hook=problem_hook,
     )
     leader = sc.leader.states(K + hmax + 1)

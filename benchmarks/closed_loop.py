@@ -1,0 +1,137 @@
+"""Closed-loop benchmark: the paper mission's wall time, and per-step cost against swarm size.
+
+1. ``paper``: the shipped paper scenario (6 UAVs, 100 s, 200 steps) with ``--solver``
+   (default ``apcmpio``, Table 8 budget), after a warm-up run that pays the one-time costs
+   (numba compilation, solver construction), reported apart as ``one_time_s``.
+2. ``scaling``: generated scenarios (``swarmpc scenario generate``, seed 1, ``M = N / 5``
+   obstacles) for N = 6, 12, 25, 50, 100, 200: the wall time of each of the first
+   ``--steps`` closed-loop steps (median and spread), and per UAV.
+
+Usage::
+
+    python benchmarks/closed_loop.py [--json FILE] [--sizes 6,12,25] [--steps 6] [--plot PNG]
+
+``--json FILE`` writes ``{"paper": {"solver", "sim_s", "wall_s", "realtime_factor",
+"one_time_s", "solve_time_median_ms"}, "scaling": [{"n_uav", "step_wall_median_s",
+"step_wall_p90_s", "per_uav_ms"}, ...]}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def _paper(solver: str) -> dict:
+    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.simulator import simulate
+
+    t0 = time.perf_counter()
+    simulate(load_scenario(None, overrides=["scenario.duration_s=1"]), solver_name=solver)
+    one_time = time.perf_counter() - t0
+    sc = load_scenario(None)
+    t1 = time.perf_counter()
+    run = simulate(sc, solver_name=solver)
+    wall = time.perf_counter() - t1
+    sim = run.steps_done * sc.dt
+    return {
+        "solver": solver,
+        "sim_s": sim,
+        "wall_s": wall,
+        "realtime_factor": sim / wall,
+        "one_time_s": one_time,
+        "solve_time_median_ms": 1e3 * float(np.nanmedian(run.solve_time)),
+    }
+
+
+def _scaling(n: int, steps: int, solver: str) -> dict:
+    from swarmpc.framework.generator import generate_scenario
+    from swarmpc.framework.scenario import scenario_from_dict
+    from swarmpc.framework.simulator import simulate
+
+    sc = scenario_from_dict(generate_scenario(n, max(n // 5, 0), seed=1))
+    stamps: list[float] = []
+
+    def on_step(k: int, _res) -> None:
+        stamps.append(time.perf_counter())
+        if k + 1 >= steps:
+            raise KeyboardInterrupt  # simulate returns the completed steps
+
+    start = time.perf_counter()
+    simulate(sc, solver_name=solver, on_step=on_step)
+    walls = np.diff([start, *stamps])[1:]  # drop step 0 (new structures compile there)
+    med = float(np.median(walls))
+    return {
+        "n_uav": n,
+        "steps_timed": len(walls),
+        "step_wall_median_s": med,
+        "step_wall_p90_s": float(np.percentile(walls, 90)),
+        "step_wall_min_s": float(walls.min()),
+        "per_uav_ms": 1e3 * med / n,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--solver", default="apcmpio")
+    ap.add_argument("--sizes", default="6,12,25,50,100,200")
+    ap.add_argument("--steps", type=int, default=6, help="closed-loop steps per size (>= 2)")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--plot", default=None, help="write the per-UAV cost plot (PNG) here")
+    ap.add_argument("--skip-paper", action="store_true")
+    args = ap.parse_args(argv)
+    out: dict = {}
+    if not args.skip_paper:
+        out["paper"] = _paper(args.solver)
+        p = out["paper"]
+        print(
+            f"paper ({p['solver']}): {p['sim_s']:.0f} s simulated in {p['wall_s']:.1f} s "
+            f"(real-time factor {p['realtime_factor']:.1f}); one-time {p['one_time_s']:.1f} s; "
+            f"solve per UAV-step median {p['solve_time_median_ms']:.1f} ms"
+        )
+    out["scaling"] = []
+    print(f"{'N':>5s} {'step median s':>14s} {'p90 s':>8s} {'per UAV ms':>11s}")
+    for n in [int(s) for s in args.sizes.split(",") if s.strip()]:
+        r = _scaling(n, max(args.steps, 2), args.solver)
+        out["scaling"].append(r)
+        print(
+            f"{n:5d} {r['step_wall_median_s']:14.3f} {r['step_wall_p90_s']:8.3f} "
+            f"{r['per_uav_ms']:11.2f}"
+        )
+        sys.stdout.flush()
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=2)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ns = [r["n_uav"] for r in out["scaling"]]
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.plot(ns, [r["per_uav_ms"] for r in out["scaling"]], "o-", label="per UAV (ms)")
+        ax.plot(
+            ns,
+            [1e3 * r["step_wall_median_s"] for r in out["scaling"]],
+            "s--",
+            label="whole step (ms)",
+        )
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("swarm size N")
+        ax.set_ylabel("wall time per closed-loop step (ms)")
+        ax.set_title(f"closed-loop cost per step ({args.solver})")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=120)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,689 @@
+"""Single-UAV MPC controller (sections 3-4 of the paper), the building block of every stack.
+
+One :class:`UAVController` per UAV: a distributed stack runs one per node, and
+:class:`swarmpc.framework.controller.SwarmController` is a loop over them in priority order.
+Per step: activation of the obstacle terms from the state at k, horizon switch (eq. 23),
+the UAV-UAV terms against the plans of the higher-priority neighbours (section 3.3, eqs.
+19-20; lower-priority plans are ignored), problem assembly, semi-decoupled or coupled solve,
+and the documented fallback chain. No global state, no printing.
+
+Fallback chain (recorded per step in :attr:`UAVRecord.fallback`): the solver's answer when
+feasible; else the solver's own fallback (PIO family: the first feasible candidate of the
+initialisation, section 4.2 step 6); else the previous plan shifted by one step if it is
+feasible; else, among the solver's answer, the shifted plan, the hold-the-state plan and a
+braking / level-hold plan, the one of least violation (all inside the rate limits by
+construction of the admissible box).
+
+Priority agreement: every node publishes a :class:`PriorityClaim` computed from its own state
+(:meth:`UAVController.priority_claim`); :func:`agree_priorities` turns the set of claims into
+the same ranks on every node (rules 1 > 2 > 3 of section 3.3, ties by ``uav_id``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import numbers
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.priority import horizon_for, priority_order, threat_level
+from swarmpc.framework.problem import Evaluation, MPCProblem
+from swarmpc.framework.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
+from swarmpc.framework.settings import MPCSettings
+
+log = logging.getLogger(__name__)
+
+#: signature of the hook that records every subproblem: ``hook(problem, meta)``
+ProblemHook = Callable[[MPCProblem, dict[str, Any]], None]
+
+
+@dataclasses.dataclass
+class UAVRecord:
+    """What the controller decided for one UAV at one step.
+
+    Attributes
+    ----------
+    control
+        Applied control U(k), shape (n_u,).
+    plan
+        Control sequence (N_m, n_u) of which ``control`` is the first row.
+    trajectory
+        Predicted states (N_p + 1, n_x) under ``plan``.
+    horizon, priority
+        N_p used and priority rank (1 = highest).
+    active
+        ``(obstacle name, mode)`` of each obstacle whose avoidance term is on.
+    cost, violation, feasible
+        Shared-definition figures of ``plan``.
+    status
+        ``"ok"``; ``"recovered:<status>"`` when a subproblem's solver failed but the final
+        plan is feasible; else the failing solver status (or ``"infeasible"``).
+    fallback
+        None, or which fallback of the chain produced ``plan``.
+    solve_time
+        Wall time of the solves of this UAV at this step (s).
+    results
+        The raw solver results (one per subproblem).
+    """
+
+    control: np.ndarray
+    plan: np.ndarray
+    trajectory: np.ndarray
+    horizon: int
+    priority: int
+    active: list[tuple[str, str]]
+    cost: float
+    violation: float
+    feasible: bool
+    status: str
+    fallback: str | None
+    solve_time: float
+    results: list[SolveResult]
+
+
+@dataclasses.dataclass(frozen=True)
+class NeighbourPlan:
+    """The plan a UAV broadcasts to the others.
+
+    Attributes
+    ----------
+    uav_id
+        Index of the broadcasting UAV.
+    positions
+        Its predicted positions x, y, z (m), shape (m, 3), ``positions[0]`` at sample ``k``
+        (the :attr:`UAVRecord.trajectory` position columns).
+    priority
+        Its rank in the receiver's current priority agreement (1 = highest);
+        :meth:`UAVController.neighbour_plan` stamps the rank of the step it planned. A stack
+        that reuses an older plan restamps it: ``dataclasses.replace(plan, priority=rank)``.
+    k
+        Sample index of ``positions[0]``; None means "the receiver's current sample". A plan
+        from an earlier sample is advanced by the difference (its first rows dropped; missing
+        samples at the end are extrapolated at constant velocity).
+    """
+
+    uav_id: int
+    positions: np.ndarray
+    priority: int
+    k: int | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class PriorityClaim:
+    """What a UAV shares so that every node computes the same priority order (section 3.3).
+
+    Attributes
+    ----------
+    uav_id
+        Index of the UAV.
+    threat
+        Rule 1: highest threat rank of the obstacles it must avoid (0: none).
+    dist_leader
+        Rule 2: distance to the virtual leader (m).
+    dist_slot
+        Rule 3: distance to its anticipated position, the reference at k (m).
+    """
+
+    uav_id: int
+    threat: int
+    dist_leader: float
+    dist_slot: float
+
+
+def agree_priorities(claims: Sequence[PriorityClaim]) -> dict[int, int]:
+    """Priority ranks from the claims of all UAVs (rules 1 > 2 > 3 of section 3.3).
+
+    The result does not depend on the order in which the claims arrived: ties are broken by
+    ``uav_id``, so every node of a distributed stack reaches the same ranks.
+
+    Parameters
+    ----------
+    claims
+        One :class:`PriorityClaim` per UAV (distinct ``uav_id``).
+
+    Returns
+    -------
+    dict
+        ``uav_id -> rank`` with rank 1 = highest priority; iteration order is the priority
+        order.
+    """
+    by_id = sorted(claims, key=lambda c: c.uav_id)
+    ids = [c.uav_id for c in by_id]
+    if len(set(ids)) != len(ids):
+        dup = next(i for i in ids if ids.count(i) > 1)
+        raise ConfigurationError(f"two claims have uav_id {dup}; one claim per UAV", "claims")
+    order = priority_order(
+        np.array([c.threat for c in by_id]),
+        np.array([c.dist_leader for c in by_id]),
+        np.array([c.dist_slot for c in by_id]),
+    )
+    return {ids[j]: rank for rank, j in enumerate(order, start=1)}
+
+
+# --- input validation ----------------------------------------------------------------------
+
+
+def check_array(value: Any, name: str, shape: Sequence[int | None], expected: str) -> np.ndarray:
+    """``value`` as a finite float array of ``shape``, else a ValueError naming ``name``.
+
+    Parameters
+    ----------
+    value
+        Array-like input.
+    name
+        Argument name used in the message (``"states"``).
+    shape
+        Required shape; ``None`` entries accept any length.
+    expected
+        The shape as the user should read it (``"(n_uav, 6)"``).
+
+    Raises
+    ------
+    ConfigurationError
+        (a ValueError) "states: must have shape (n_uav, 6), got (6, 5)", "states[2]: contains
+        NaN", or "state: contains inf (component 4)".
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigurationError(
+            f"must be a float array of shape {expected}, got {type(value).__name__}", name
+        ) from None
+    ok = arr.ndim == len(shape) and all(
+        s is None or s == a for s, a in zip(shape, arr.shape, strict=True)
+    )
+    if not ok:
+        raise ConfigurationError(f"must have shape {expected}, got {tuple(arr.shape)}", name)
+    _check_finite(arr, name)
+    return arr
+
+
+def _check_finite(arr: np.ndarray, name: str) -> None:
+    bad = ~np.isfinite(arr)
+    if not bad.any():
+        return
+    first = tuple(int(i) for i in np.argwhere(bad)[0])
+    what = "NaN" if np.isnan(arr[first]) else "inf"
+    if arr.ndim == 1:
+        raise ConfigurationError(f"contains {what} (component {first[0]})", name)
+    raise ConfigurationError(f"contains {what}", f"{name}[{first[0]}]")
+
+
+def _check_index(value: Any, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ConfigurationError(f"must be an integer >= {minimum}, got {value!r}", name)
+    return int(value)
+
+
+# --- the controller ------------------------------------------------------------------------
+
+
+class UAVController:
+    """MPC controller of one UAV (sections 3-4), for distributed stacks.
+
+    Parameters
+    ----------
+    uav_id
+        Index of this UAV (seeds the draws, names the subproblems, is its broadcast id).
+    model
+        Motion model of the UAV.
+    obstacles
+        Static obstacles.
+    settings
+        MPC settings.
+    solver
+        Solver plugin instance (may be shared between controllers).
+    dt
+        Sample period (s).
+    seed
+        Seed of every random draw (at step k: ``default_rng([seed, k, uav_id])``).
+    problem_hook
+        Called with ``(problem, meta)`` for every subproblem before it is solved, ``meta`` =
+        ``{"k", "uav", "part", "warm_start"}`` (``part`` is ``"xy"``, ``"z"`` or ``"xyz"``).
+
+    Examples
+    --------
+    One step of a node (``claims`` and ``plans`` received from the other nodes)::
+
+        ranks = agree_priorities([ctrl.priority_claim(x, ref, leader), *claims])
+        rec = ctrl.step(k, x, ref, plans, priority=ranks[ctrl.uav_id])
+        publish(ctrl.neighbour_plan(rec, k))
+    """
+
+    def __init__(
+        self,
+        *,
+        uav_id: int,
+        model: MotionModel,
+        obstacles: Sequence[Obstacle],
+        settings: MPCSettings,
+        solver: Solver,
+        dt: float,
+        seed: int = 0,
+        problem_hook: ProblemHook | None = None,
+    ) -> None:
+        self.uav_id = _check_index(uav_id, "uav_id", 0)
+        self.model = model
+        self.problem_hook = problem_hook
+        self.obstacles = tuple(obstacles)
+        self.settings = settings
+        self.solver = solver
+        self.dt = float(dt)
+        self.seed = int(seed)
+        self.kind_table = tuple(sorted({type(o) for o in self.obstacles}, key=lambda c: c.kind))
+        self._prev_plan: np.ndarray | None = None
+        self._decision: tuple[bytes, list[Activation], int] | None = None
+        self._obs_params = (
+            np.array([o.parameter_row() for o in self.obstacles])
+            if self.obstacles
+            else np.zeros((0, Obstacle.PARAM_WIDTH))
+        )
+        self._obs_kinds = [self.kind_table.index(type(o)) for o in self.obstacles]
+        s = settings
+        self.weights = np.array(
+            [*s.q_xy, s.q_z, *s.q_xy_terminal, s.q_z_terminal, *s.r_xy, s.r_z], dtype=float
+        )
+        self.term_params = np.array(
+            [s.r_obs_xy, s.protection_radius, s.barrier_epsilon, s.r_uav_xy, s.r_uav_z]
+        )
+        vmax = getattr(model, "v_max", 15.0)
+        lmax = max(abs(getattr(model, "lambda_min", -5.0)), abs(getattr(model, "lambda_max", 5.0)))
+        #: longest N_p (the reference must cover max(N_p) + 1 samples)
+        self.max_horizon = max(s.horizon_long, s.horizon_short)
+        #: distance (m) a UAV can cover within the long horizon (culling radius)
+        self.reach = (vmax + lmax) * self.dt * (self.max_horizon + 1)
+
+    def reset(self) -> None:
+        """Forget the previous plan (start of a new run)."""
+        self._prev_plan = None
+        self._decision = None
+
+    # --- shared information ------------------------------------------------------------
+    def priority_claim(
+        self, state: np.ndarray, reference: np.ndarray, leader_state: np.ndarray
+    ) -> PriorityClaim:
+        """This UAV's claim for the priority agreement (section 3.3) at the current sample.
+
+        Parameters
+        ----------
+        state
+            Current state, shape (n_x,).
+        reference
+            Desired x, y, z, psi over the horizon, shape (max(N_p) + 1, 4) (m, m, m, rad);
+            row 0 is the anticipated position of rule 3.
+        leader_state
+            Virtual leader state, shape (n_x,) (rule 2).
+        """
+        x0 = self._check_state(state, "state")
+        ref = self._check_reference(reference, "reference")
+        lead = self._check_state(leader_state, "leader_state")
+        acts, _ = self._decide(x0)
+        p0, pl = self._position(x0), self._position(lead)
+        return PriorityClaim(
+            uav_id=self.uav_id,
+            threat=threat_level(acts, self.obstacles),
+            dist_leader=float(np.linalg.norm(p0 - pl, axis=-1)),
+            dist_slot=float(np.linalg.norm(p0 - ref[0, :3], axis=-1)),
+        )
+
+    def neighbour_plan(self, record: UAVRecord, k: int | None = None) -> NeighbourPlan:
+        """The message to broadcast after a step: ``record``'s predicted positions.
+
+        Parameters
+        ----------
+        record
+            The record :meth:`step` returned.
+        k
+            Sample index of that step (lets late receivers advance the plan), or None.
+        """
+        return NeighbourPlan(
+            uav_id=self.uav_id,
+            positions=self._position(record.trajectory),
+            priority=record.priority,
+            k=k,
+        )
+
+    # --- one step ----------------------------------------------------------------------
+    def step(
+        self,
+        k: int,
+        state: np.ndarray,
+        reference: np.ndarray,
+        neighbours: Sequence[NeighbourPlan] = (),
+        *,
+        priority: int = 1,
+    ) -> UAVRecord:
+        """Control of this UAV at sample ``k``.
+
+        Parameters
+        ----------
+        k
+            Sample index (>= 0; seeds the random draws).
+        state
+            Current state, shape (n_x,).
+        reference
+            Desired x, y, z, psi over the horizon, shape (max(N_p) + 1, 4) (m, m, m, rad);
+            more rows are allowed and ignored.
+        neighbours
+            Plans received from the other UAVs. Those of higher priority (smaller rank than
+            ``priority``) are avoided (eqs. 19-20, hard separation); the others are ignored
+            (section 3.3).
+        priority
+            This UAV's rank (1 = highest), e.g. from :func:`agree_priorities`.
+
+        Returns
+        -------
+        UAVRecord
+            Control, plan, predicted trajectory (to broadcast) and the step record.
+
+        Raises
+        ------
+        ConfigurationError
+            (a ValueError) on a wrong shape or a NaN / inf in ``state``, ``reference`` or a
+            neighbour plan, a negative ``k``, or a neighbour with this UAV's id or rank.
+        """
+        k = _check_index(k, "k", 0)
+        priority = _check_index(priority, "priority", 1)
+        x0 = self._check_state(state, "state")
+        ref = self._check_reference(reference, "reference")
+        plans = self._higher_priority_plans(k, neighbours, priority)
+        acts, horizon = self._decide(x0)
+        rec = self._solve(k, x0, ref, horizon, priority, acts, plans)
+        self._prev_plan = rec.plan
+        return rec
+
+    # --- validation --------------------------------------------------------------------
+    def _check_state(self, value: Any, name: str) -> np.ndarray:
+        nx = self.model.n_x
+        return check_array(value, name, (nx,), f"({nx},)")
+
+    def _check_reference(self, value: Any, name: str) -> np.ndarray:
+        rows = self.max_horizon + 1
+        ref = check_array(value, name, (None, 4), f"({rows}, 4)")
+        if ref.shape[0] < rows:
+            raise ConfigurationError(
+                f"must have shape ({rows}, 4) (max(N_p) + 1 samples of x, y, z, psi), "
+                f"got {ref.shape}",
+                name,
+            )
+        return ref
+
+    def _higher_priority_plans(
+        self, k: int, neighbours: Sequence[NeighbourPlan], priority: int
+    ) -> list[np.ndarray]:
+        """Validated positions (m, 3) of the higher-priority plans, highest first."""
+        kept: list[tuple[int, int, np.ndarray]] = []
+        seen: set[int] = set()
+        ranks: dict[int, int] = {}  # rank -> index in neighbours
+        for j, nb in enumerate(neighbours):
+            name = f"neighbours[{j}]"
+            if not isinstance(nb, NeighbourPlan):
+                raise ConfigurationError(f"must be a NeighbourPlan, got {type(nb).__name__}", name)
+            uid = _check_index(nb.uav_id, f"{name}.uav_id", 0)
+            rank = _check_index(nb.priority, f"{name}.priority", 1)
+            if uid == self.uav_id or uid in seen:
+                what = "this UAV's own id" if uid == self.uav_id else "an id given twice"
+                raise ConfigurationError(f"is {uid}, {what}", f"{name}.uav_id")
+            seen.add(uid)
+            if rank == priority:
+                raise ConfigurationError(
+                    f"is {rank}, the same rank as this UAV's (ranks must come from one agreement)",
+                    f"{name}.priority",
+                )
+            if rank in ranks:
+                raise ConfigurationError(
+                    f"is {rank}, the rank of neighbours[{ranks[rank]}] too (ranks must come "
+                    "from one agreement)",
+                    f"{name}.priority",
+                )
+            ranks[rank] = j
+            q = check_array(nb.positions, f"{name}.positions", (None, 3), "(m, 3)")
+            if len(q) == 0:
+                raise ConfigurationError(
+                    "must have shape (m, 3) with m >= 1, got (0, 3)", f"{name}.positions"
+                )
+            if nb.k is not None:
+                lag = k - _check_index(nb.k, f"{name}.k", 0)
+                if not 0 <= lag < len(q):
+                    raise ConfigurationError(
+                        f"is {nb.k}: a plan of {len(q)} positions from sample {nb.k} does not "
+                        f"cover the current sample k={k}",
+                        f"{name}.k",
+                    )
+                q = q[lag:]
+            if rank < priority:
+                kept.append((rank, uid, q))
+        kept.sort(key=lambda t: (t[0], t[1]))
+        return [q for _, _, q in kept]
+
+    # --- internals ---------------------------------------------------------------------
+    def _position(self, x: np.ndarray) -> np.ndarray:
+        ix, iy, iz = self.model.position_indices
+        return x[..., [ix, iy, iz]]
+
+    def _decide(self, x0: np.ndarray) -> tuple[list[Activation], int]:
+        """Activations and N_p (eq. 23) from the state at k (memoised for the last state)."""
+        key = x0.tobytes()
+        if self._decision is None or self._decision[0] != key:
+            s = self.settings
+            acts = [o.activation(x0, s) for o in self.obstacles]
+            horizon = horizon_for(acts, s.detection_rule, s.horizon_long, s.horizon_short)
+            self._decision = (key, acts, horizon)
+        return self._decision[1], self._decision[2]
+
+    def _warm_start(self, x0: np.ndarray) -> np.ndarray:
+        nm = self.settings.control_horizon
+        prev = self._prev_plan
+        if prev is None or prev.shape[0] != nm:
+            return np.tile(self.model.hold_control(x0), (nm, 1))
+        return np.vstack([prev[1:], prev[-1:]])  # shifted by one step, last control held
+
+    def _solve(
+        self,
+        k: int,
+        x0: np.ndarray,
+        ref_full: np.ndarray,
+        horizon: int,
+        rank: int,
+        acts: list[Activation],
+        plans: list[np.ndarray],
+    ) -> UAVRecord:
+        s = self.settings
+        i = self.uav_id
+        p0 = self._position(x0)
+        ref = ref_full[: horizon + 1]
+        warm = self._warm_start(x0)
+        base = self._assemble(x0, p0, ref, horizon, acts, plans, warm)
+        rng = np.random.default_rng([self.seed, k, i])
+        t0 = time.perf_counter()
+        results: list[SolveResult] = []
+        if s.decoupling == "semi":
+            # xy subproblem first, with the altitude commands of the shifted previous plan;
+            # then z with the new xy commands (section 4.2, semi-decoupled model)
+            pxy = self._problem(base, free=(0, 1), ufix=warm, tag=(i, "xy"))
+            self._record(pxy, k, warm)
+            rxy = self.solver.solve(pxy, warm, rng)
+            results.append(rxy)
+            pz = self._problem(base, free=(2,), ufix=rxy.U, tag=(i, "z"))
+            self._record(pz, k, rxy.U)
+            rz = self.solver.solve(pz, rxy.U, rng)
+            results.append(rz)
+            plan = rz.U
+        else:
+            pc = self._problem(base, free=tuple(range(self.model.n_u)), ufix=warm, tag=(i, "xyz"))
+            self._record(pc, k, warm)
+            rc = self.solver.solve(pc, warm, rng)
+            results.append(rc)
+            plan = rc.U
+        solve_time = time.perf_counter() - t0
+        full = self._problem(base, free=tuple(range(self.model.n_u)), ufix=plan, tag=(i, "eval"))
+        plan, ev, fallback = self._fallback(full, plan, warm, x0, results)
+        failed = [str(r.status) for r in results if not r.success]
+        if ev.feasible:
+            status = "ok" if not failed else f"recovered:{failed[0]}"
+        else:
+            status = failed[0] if failed else "infeasible"
+        if fallback is not None:
+            log.debug("k=%d uav=%d: fallback %s (status %s)", k, i, fallback, status)
+        # the applied control always lies in the admissible box of eq. 5 (rate limits and
+        # the next state's bounds): an infeasible plan never breaks Table 5 when applied
+        lo, hi = self.model.admissible_box(x0, self.dt)
+        control = np.clip(plan[0], lo, hi)
+        active = [(o.name, a.mode) for o, a in zip(self.obstacles, acts, strict=True) if a.detected]
+        return UAVRecord(
+            control=control,
+            plan=plan,
+            trajectory=ev.trajectory,
+            horizon=horizon,
+            priority=rank,
+            active=active,
+            cost=ev.cost,
+            violation=ev.violation,
+            feasible=ev.feasible,
+            status=status,
+            fallback=fallback,
+            solve_time=solve_time,
+            results=results,
+        )
+
+    def _record(self, problem: MPCProblem, k: int, warm: np.ndarray) -> None:
+        if self.problem_hook is not None:
+            meta = {"k": k, "uav": self.uav_id, "part": problem.tag[1], "warm_start": warm.copy()}
+            self.problem_hook(problem, meta)
+
+    def _fallback(
+        self,
+        problem: MPCProblem,
+        plan: np.ndarray,
+        warm: np.ndarray,
+        x0: np.ndarray,
+        results: list[SolveResult],
+    ) -> tuple[np.ndarray, Evaluation, str | None]:
+        fb = next((r.fallback for r in results if r.fallback), None)
+        if np.all(np.isfinite(plan)):
+            ev = problem.evaluate(plan)
+            if ev.feasible:
+                return plan, ev, fb
+        else:
+            ev = None
+        ev_w = problem.evaluate(warm)
+        if ev_w.feasible:
+            return warm, ev_w, "shifted_plan"
+        cands = [
+            (warm, ev_w, "shifted_plan"),
+            (problem.hold_plan(), None, "hold"),
+            (self._brake_plan(problem, x0), None, "brake"),
+        ]
+        if ev is not None:
+            cands.insert(0, (plan, ev, fb or "least_violation"))
+        best = None
+        for U, e, name in cands:
+            e = e if e is not None else problem.evaluate(U)
+            if best is None or e.violation < best[1].violation:
+                best = (U, e, name)
+        U, e, name = best  # type: ignore[misc]
+        if name in (None, "first_feasible"):
+            name = "least_violation"
+        return U, e, name
+
+    def _brake_plan(self, problem: MPCProblem, x0: np.ndarray) -> np.ndarray:
+        """Slowest admissible speed, current yaw, level hold: the last resort (decoded inside
+        the admissible box, so within the rate limits)."""
+        z = np.full(problem.n_free, 0.5)
+        nf = len(problem.free)
+        for sidx in range(problem.control_horizon):
+            for f, ci in enumerate(problem.free):
+                if ci == 0:  # speed command at the bottom of its box
+                    z[sidx * nf + f] = 0.0
+        return problem.decode(z)
+
+    def _assemble(self, x0, p0, ref, horizon, acts, plans, warm) -> dict:
+        """Everything of the problem that does not depend on which controls are free."""
+        s = self.settings
+        rp = s.protection_radius
+        # obstacles whose clearance can matter within the horizon (culling by reach)
+        clear_idx, clear_flags = [], []
+        for j, o in enumerate(self.obstacles):
+            sd = float(o.signed_distance(p0))
+            if sd > self.reach + rp:
+                continue
+            margin = rp if s.intrusion_rule == "strict" else min(rp, sd)
+            clear_idx.append(j)
+            clear_flags.append((1.0, margin))
+        xy = [a.xy_term for a in acts if a.xy_term is not None]
+        zt = [a.z_term for a in acts if a.z_term is not None]
+        # higher-priority neighbours within reach (eqs. 19-20, hard separation)
+        nom = self._nominal(x0, warm, horizon)
+        nbs, flags = [], []
+        for q in plans:
+            qq = _extend(q, horizon)
+            d_now = float(np.linalg.norm(qq[0] - p0))
+            if d_now > 2 * self.reach + 2 * rp:
+                continue
+            d_pred = float(np.min(np.linalg.norm(nom - qq, axis=1)))
+            term = d_now < s.uav_activation or d_pred < s.uav_activation
+            sep = 2 * rp if s.intrusion_rule == "strict" else min(2 * rp, d_now)
+            nbs.append(qq)
+            flags.append((1.0 if term else 0.0, 1.0, sep))
+        return {
+            "x0": x0,
+            "ref": ref,
+            "horizon": horizon,
+            "clear_kinds": [self._obs_kinds[j] for j in clear_idx],
+            "clear_params": self._obs_params[clear_idx] if clear_idx else None,
+            "clear_flags": np.array(clear_flags) if clear_flags else None,
+            "xy": np.array(xy) if xy else None,
+            "z": np.array(zt) if zt else None,
+            "nb": np.array(nbs) if nbs else None,
+            "nbf": np.array(flags) if flags else None,
+        }
+
+    def _nominal(self, x0: np.ndarray, U: np.ndarray, horizon: int) -> np.ndarray:
+        ix, iy, iz = self.model.position_indices
+        out = np.zeros((horizon + 1, 3))
+        x = np.asarray(x0, float)
+        out[0] = x[[ix, iy, iz]]
+        for t in range(horizon):
+            x = self.model.step_batch(x, U[min(t, len(U) - 1)], self.dt)
+            out[t + 1] = x[[ix, iy, iz]]
+        return out
+
+    def _problem(self, base: dict, free, ufix, tag) -> MPCProblem:
+        p = MPCProblem(
+            model=self.model,
+            dt=self.dt,
+            x0=base["x0"],
+            ref=base["ref"],
+            horizon=base["horizon"],
+            control_horizon=self.settings.control_horizon,
+            free=free,
+            ufix=ufix,
+            weights=self.weights,
+            term_params=self.term_params,
+            kind_table=self.kind_table,
+            clearance_kinds=base["clear_kinds"],
+            clearance_params=base["clear_params"],
+            clearance_flags=base["clear_flags"],
+            xy_terms=base["xy"],
+            z_terms=base["z"],
+            neighbours=base["nb"],
+            neighbour_flags=base["nbf"],
+            feasibility_tolerance=self.settings.feasibility_tolerance,
+        )
+        p.tag = tag
+        return p
+
+
+def _extend(q: np.ndarray, horizon: int) -> np.ndarray:
+    """A neighbour's planned positions (m, 3) brought to ``horizon + 1`` samples: cut, or
+    extended at the last planned velocity (constant-velocity extrapolation)."""
+    if len(q) >= horizon + 1:
+        return q[: horizon + 1]
+    vel = q[-1] - q[-2] if len(q) >= 2 else np.zeros(3)
+    extra = q[-1] + vel * np.arange(1, horizon + 2 - len(q))[:, None]
+    return np.vstack([q, extra])
