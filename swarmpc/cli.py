@@ -66,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="result directory (default: runs/<scenario>)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--workers", type=int, default=1, help="threads for independent UAVs (identical results)"
+    )
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
 
     pl = sub.add_parser("plot", help="redraw the figures of a result directory")

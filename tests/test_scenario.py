@@ -291,7 +291,7 @@ def test_wrong_types_in_mpc():
     assert "mpc.q_z: must be a finite number" in msg
     msg = _error(_replace("q_xy = [0.1, 0.1, 15.0]", "q_xy = [0.1, 15.0]"))
     assert "mpc.q_xy: must be an array of 3" in msg
-    msg = _error(_replace('decoupling = "semi"', 'decoupling = "coupeld"'))
+    msg = _error(_replace('decoupling = "auto"', 'decoupling = "coupeld"'))
     assert "mpc.decoupling: must be one of 'auto', 'semi', 'coupled'" in msg
     assert "did you mean 'coupled'" in msg
 

@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from swarmpc.framework.errors import ConfigurationError
+
 log = logging.getLogger(__name__)
 
 
@@ -42,7 +44,11 @@ def cmd_run(args: Any) -> int:
     solver_name = args.solver or sc.solver_name
     out = Path(args.out) if args.out else Path("runs") / f"{sc.name}-{solver_name}"
     progress = _Progress(sc.n_steps, not args.quiet)
-    run = simulate(sc, solver_name=solver_name, seed=args.seed, on_step=progress)
+    if args.workers < 1:
+        raise ConfigurationError(f"must be an integer >= 1, got {args.workers}", "--workers")
+    run = simulate(
+        sc, solver_name=solver_name, seed=args.seed, on_step=progress, workers=args.workers
+    )
     write_results(run, out, figures=not args.no_figures)
     m = run.steps_done
     import json
@@ -64,7 +70,7 @@ def cmd_run(args: Any) -> int:
 
 def cmd_plot(args: Any) -> int:
     """Redraw the figures of a result directory."""
-    from swarmpc.framework.errors import ConfigurationError
+
     from swarmpc.framework.figures import draw_figures
 
     d = Path(args.directory)

@@ -1,8 +1,18 @@
 """Swarm MPC controller (sections 3-4 of the paper): a loop over single-UAV controllers.
 
 Per step: every UAV's :class:`~swarmpc.framework.uav_controller.PriorityClaim` from the state
-at k, the priority agreement of section 3.3, then the UAVs solved one after the other in
-priority order, each against the plans of the UAVs solved before it. The per-UAV work (the
+at k, the priority agreement of section 3.3, then the UAVs solved in priority order, each
+against the plans of the higher-priority UAVs that can interact with it.
+
+Interaction (issue 6): UAV i depends on a higher-priority UAV j when they are within
+``2 N_p,max step_reach + interaction_distance`` of each other at k (each moves at most
+``step_reach`` per sample, so farther plans are culled by the per-UAV test anyway). The
+candidates come from a k-d tree (:class:`scipy.spatial.cKDTree`), so the step grows about
+linearly in N. UAVs are grouped into waves (a UAV's wave follows those of all its
+dependencies); the UAVs of one wave do not depend on each other and are solved concurrently
+when ``workers > 1``. Every UAV sees exactly the plans it would see one after the other, and
+its random draws are seeded by (seed, k, uav), so the result is identical for any
+``workers``. The per-UAV work (the
 horizon switch of eq. 23, problem assembly, solve and the fallback chain) is
 :class:`~swarmpc.framework.uav_controller.UAVController`'s; a distributed stack runs the same
 controllers, one per node. No global state, no printing.
@@ -12,9 +22,11 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.problem import MPCProblem
@@ -61,7 +73,11 @@ class SwarmController:
     problem_hook
         Called with ``(problem, meta)`` for every subproblem before it is solved, ``meta`` =
         ``{"k", "uav", "part", "warm_start"}`` (``part`` is ``"xy"``, ``"z"`` or ``"xyz"``):
-        records the MPC instances for the same-instance validation and the benchmarks.
+        records the MPC instances for the same-instance validation and the benchmarks. With
+        ``workers > 1`` it is called from worker threads.
+    workers
+        Threads solving the UAVs of one wave concurrently (1: one after the other). The
+        compiled solver loops release the GIL; IPOPT solves are serialised by its lock.
     """
 
     def __init__(
@@ -74,7 +90,12 @@ class SwarmController:
         dt: float,
         seed: int = 0,
         problem_hook: Callable[[MPCProblem, dict[str, Any]], None] | None = None,
+        workers: int = 1,
     ) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ConfigurationError(f"must be an integer >= 1, got {workers!r}", "workers")
+        self.workers = workers
+        self._pool: ThreadPoolExecutor | None = None
         self.model = model
         self.problem_hook = problem_hook
         self.obstacles = tuple(obstacles)
@@ -88,6 +109,12 @@ class SwarmController:
         """Forget the previous plans (start of a new run)."""
         for ctrl in self._uavs.values():
             ctrl.reset()
+
+    def close(self) -> None:
+        """Shut the worker threads down (they are started again when needed)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
     def uav(self, i: int) -> UAVController:
         """The single-UAV controller of UAV ``i`` (created on first use)."""
@@ -142,13 +169,44 @@ class SwarmController:
             c.priority_claim(states[i], reference[i], leader_state) for i, c in enumerate(ctrls)
         ]
         ranks = agree_priorities(claims)
+        deps = self._dependencies(states, ranks, ctrls[0] if ctrls else None)
+        wave: dict[int, int] = {}
+        for i in ranks:  # priority order: dependencies first
+            wave[i] = 1 + max((wave[j] for j in deps[i]), default=-1)
         records: list[UAVRecord | None] = [None] * n
-        plans: list[NeighbourPlan] = []  # of the UAVs solved this step, highest first
-        for i, rank in ranks.items():
-            rec = ctrls[i].step(k, states[i], reference[i], plans, priority=rank)
-            records[i] = rec
-            plans.append(ctrls[i].neighbour_plan(rec))
+        plans: dict[int, NeighbourPlan] = {}
+
+        def solve(i: int) -> UAVRecord:
+            nbs = [plans[j] for j in deps[i]]
+            return ctrls[i].step(k, states[i], reference[i], nbs, priority=ranks[i])
+
+        for w in range(max(wave.values(), default=-1) + 1):
+            members = [i for i in ranks if wave[i] == w]
+            if self.workers > 1 and len(members) > 1:
+                if self._pool is None:
+                    self._pool = ThreadPoolExecutor(max_workers=self.workers)
+                recs = list(self._pool.map(solve, members))
+            else:
+                recs = [solve(i) for i in members]
+            for i, rec in zip(members, recs, strict=True):
+                records[i] = rec
+                plans[i] = ctrls[i].neighbour_plan(rec)
         return records  # type: ignore[return-value]
+
+    def _dependencies(
+        self, states: np.ndarray, ranks: dict[int, int], ctrl: UAVController | None
+    ) -> dict[int, list[int]]:
+        """Per UAV, the higher-priority UAVs it can interact with, highest first."""
+        if ctrl is None:
+            return {}
+        ix, iy, iz = self.model.position_indices
+        pos = states[:, [ix, iy, iz]]
+        radius = 2.0 * ctrl.reach + ctrl.interaction_distance
+        near = cKDTree(pos).query_ball_point(pos, r=radius * (1.0 + 1e-9) + 1e-9)
+        return {
+            i: sorted((j for j in near[i] if ranks[j] < ranks[i]), key=ranks.__getitem__)
+            for i in ranks
+        }
 
     def _check(
         self, states: Any, reference: Any, leader_state: Any

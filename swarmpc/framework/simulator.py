@@ -90,6 +90,7 @@ def simulate(
     seed: int | None = None,
     on_step: Callable[[int, RunResult], None] | None = None,
     problem_hook: Callable[[Any, dict[str, Any]], None] | None = None,
+    workers: int = 1,
 ) -> RunResult:
     """Run the closed loop of ``scenario``.
 
@@ -122,6 +123,7 @@ def simulate(
         dt=dt,
         seed=seed,
         problem_hook=problem_hook,
+        workers=workers,
     )
     leader = sc.leader.states(K + hmax + 1)
     times_all = dt * np.arange(K + hmax + 1)
@@ -171,5 +173,7 @@ def simulate(
                 on_step(k, res)
     except KeyboardInterrupt:
         res.interrupted = True
+    finally:
+        ctrl.close()
     res.wall_time = time.perf_counter() - t_start
     return res

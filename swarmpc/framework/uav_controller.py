@@ -291,12 +291,20 @@ class UAVController:
         self.term_params = np.array(
             [s.r_obs_xy, s.protection_radius, s.barrier_epsilon, s.r_uav_xy, s.r_uav_z]
         )
-        vmax = getattr(model, "v_max", 15.0)
-        lmax = max(abs(getattr(model, "lambda_min", -5.0)), abs(getattr(model, "lambda_max", 5.0)))
         #: longest N_p (the reference must cover max(N_p) + 1 samples)
         self.max_horizon = max(s.horizon_long, s.horizon_short)
-        #: distance (m) a UAV can cover within the long horizon (culling radius)
-        self.reach = (vmax + lmax) * self.dt * (self.max_horizon + 1)
+        #: largest distance (m) a UAV moves in one sample (Table 5 speed bounds, eq. 3)
+        self.step_reach = max_step_displacement(model, self.dt)
+        #: distance (m) a UAV can cover within the long horizon
+        self.reach = self.step_reach * self.max_horizon
+        #: separation below which a neighbour matters: 2 R^p (hard row) or the term's reach
+        self.interaction_distance = max(2.0 * s.protection_radius, s.uav_activation)
+        #: ``"semi"`` or ``"coupled"`` (``"auto"`` resolved with the solver's preference)
+        self.decoupling = (
+            s.decoupling
+            if s.decoupling != "auto"
+            else getattr(solver, "preferred_decoupling", "semi")
+        )
 
     def reset(self) -> None:
         """Forget the previous plan (start of a new run)."""
@@ -493,7 +501,6 @@ class UAVController:
         acts: list[Activation],
         plans: list[np.ndarray],
     ) -> UAVRecord:
-        s = self.settings
         i = self.uav_id
         p0 = self._position(x0)
         ref = ref_full[: horizon + 1]
@@ -502,7 +509,7 @@ class UAVController:
         rng = np.random.default_rng([self.seed, k, i])
         t0 = time.perf_counter()
         results: list[SolveResult] = []
-        if s.decoupling == "semi":
+        if self.decoupling == "semi":
             # xy subproblem first, with the altitude commands of the shifted previous plan;
             # then z with the new xy commands (section 4.2, semi-decoupled model)
             pxy = self._problem(base, free=(0, 1), ufix=warm, tag=(i, "xy"))
@@ -606,25 +613,33 @@ class UAVController:
         """Everything of the problem that does not depend on which controls are free."""
         s = self.settings
         rp = s.protection_radius
-        # obstacles whose clearance can matter within the horizon (culling by reach)
+        # obstacles whose clearance can matter within the horizon: the signed distance is
+        # 1-Lipschitz and the UAV moves at most step_reach per sample, so an obstacle farther
+        # than N_p step_reach + R^p cannot bring a clearance row above zero (culled rows
+        # would all be negative: same cost, same violation)
         clear_idx, clear_flags = [], []
         for j, o in enumerate(self.obstacles):
             sd = float(o.signed_distance(p0))
-            if sd > self.reach + rp:
+            if sd > horizon * self.step_reach + rp:
                 continue
             margin = rp if s.intrusion_rule == "strict" else min(rp, sd)
             clear_idx.append(j)
             clear_flags.append((1.0, margin))
         xy = [a.xy_term for a in acts if a.xy_term is not None]
         zt = [a.z_term for a in acts if a.z_term is not None]
-        # higher-priority neighbours within reach (eqs. 19-20, hard separation)
+        # higher-priority neighbours that can interact (eqs. 19-20, hard separation): this
+        # UAV is within s step_reach of p0 at step s, so a plan q with |q(s) - p0| >
+        # s step_reach + interaction_distance at every s can neither bring a separation row
+        # above zero nor switch its terms on; culling it leaves cost and violation unchanged
         nom = self._nominal(x0, warm, horizon)
         nbs, flags = [], []
+        slack = self.step_reach * np.arange(horizon + 1) + self.interaction_distance
         for q in plans:
             qq = _extend(q, horizon)
-            d_now = float(np.linalg.norm(qq[0] - p0))
-            if d_now > 2 * self.reach + 2 * rp:
+            dist = np.linalg.norm(qq - p0, axis=1)
+            if np.all(dist > slack):
                 continue
+            d_now = float(dist[0])
             d_pred = float(np.min(np.linalg.norm(nom - qq, axis=1)))
             term = d_now < s.uav_activation or d_pred < s.uav_activation
             sep = 2 * rp if s.intrusion_rule == "strict" else min(2 * rp, d_now)
@@ -677,6 +692,18 @@ class UAVController:
         )
         p.tag = tag
         return p
+
+
+def max_step_displacement(model: MotionModel, dt: float) -> float:
+    """Largest distance (m) a UAV of ``model`` moves in one sample of ``dt`` s.
+
+    Eq. 3 moves the position by ``dt (v sin psi, v cos psi, lambda)``: at most
+    ``dt hypot(v_max, max |lambda|)`` with the Table 5 bounds (models without these fields:
+    15 m/s and 5 m/s, the paper's values).
+    """
+    vmax = float(getattr(model, "v_max", 15.0))
+    lmax = max(abs(getattr(model, "lambda_min", -5.0)), abs(getattr(model, "lambda_max", 5.0)))
+    return float(dt * np.hypot(vmax, lmax))
 
 
 def _extend(q: np.ndarray, horizon: int) -> np.ndarray:

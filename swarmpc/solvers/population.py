@@ -14,6 +14,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
+import threading
 import time
 from typing import Any, ClassVar
 
@@ -22,10 +23,16 @@ import numpy as np
 from swarmpc.framework.protocols import Solver, SolveResult
 
 _COMPILED: dict[str, Any] = {}
+_LOCK = threading.Lock()
 
 
 def compiled_loops() -> dict[str, Any]:
     """The numba-compiled search loops of :mod:`swarmpc.solvers._loops` (compiled once)."""
+    with _LOCK:
+        return _compiled_loops()
+
+
+def _compiled_loops() -> dict[str, Any]:
     if not _COMPILED:
         from swarmpc.framework.mathops import specialise
         from swarmpc.solvers import _loops as L
