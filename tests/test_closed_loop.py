@@ -47,10 +47,11 @@ def eq3(x, u):
     )
 
 
-@pytest.fixture(scope="module")
-def apcmpio_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("apcmpio")
-    run = simulate(load_scenario(None), solver_name="apcmpio")
+@pytest.fixture(scope="module", params=["apcmpio", "ipopt"])
+def apcmpio_run(request, tmp_path_factory):
+    """The whole paper mission driven by APCMPIO and by IPOPT (the checks hold for both)."""
+    out = tmp_path_factory.mktemp(request.param)
+    run = simulate(load_scenario(None), solver_name=request.param)
     write_results(run, out, figures=False)
     return out
 
@@ -126,16 +127,3 @@ def test_same_command_twice_gives_identical_trajectory(tmp_path):
     rb, _, _ = read_trajectory(b / "trajectory.csv")
     strip = [{k: v for k, v in r.items() if k != "solve_time_s"} for r in ra]
     assert strip == [{k: v for k, v in r.items() if k != "solve_time_s"} for r in rb]
-
-
-def test_ipopt_drives_the_first_thirty_seconds_within_table5(tmp_path):
-    sc = load_scenario(None, ["scenario.duration_s=30"])
-    write_results(simulate(sc, solver_name="ipopt"), tmp_path, figures=False)
-    _, X, U = read_trajectory(tmp_path / "trajectory.csv")
-    for k in range(len(X) - 1):
-        for i in range(6):
-            np.testing.assert_allclose(eq3(X[k, i], U[k, i]), X[k + 1, i], atol=1e-9)
-    assert np.abs(np.diff(X[..., 3], axis=0)).max() / TAU <= math.radians(10) + 1e-6
-    p = X[..., [0, 1, 4]]
-    d = np.linalg.norm(p[:, :, None] - p[:, None], axis=-1) + np.eye(6) * 1e9
-    assert d.min() >= 4.0 - 1e-5
