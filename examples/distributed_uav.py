@@ -78,7 +78,8 @@ class Node:
 
     def claim(self, k: int, bus: Bus) -> None:
         ctrl = self.controller
-        bus.publish_claim(k, ctrl.priority_claim(self.state, self.reference_at(k), self.leader[k]))
+        claim = ctrl.priority_claim(self.state, self.reference_at(k), self.leader[k], k)
+        bus.publish_claim(k, claim)
 
     def solve(self, k: int, bus: Bus) -> UAVRecord:
         ranks = agree_priorities(bus.claims_at(k))

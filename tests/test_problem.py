@@ -27,7 +27,9 @@ OBS = (
 )
 
 
-def make_problem(rng, *, xy=False, z=False, nb=False, clear=False, free=(0, 1, 2), horizon=6):
+def make_problem(
+    rng, *, xy=False, z=False, nb=False, clear=False, moving=False, free=(0, 1, 2), horizon=6
+):
     x0 = np.array([0.0, 0.0, 10.0, np.radians(90) + rng.normal(0, 0.2), 12.0, rng.normal()])
     ref = np.column_stack(
         [
@@ -49,6 +51,10 @@ def make_problem(rng, *, xy=False, z=False, nb=False, clear=False, free=(0, 1, 2
         kw["clearance_kinds"] = [KINDS.index(type(o)) for o in OBS]
         kw["clearance_params"] = np.array([o.parameter_row() for o in OBS])
         kw["clearance_flags"] = np.array([[1.0, 2.0]] * len(OBS))
+    if moving:  # obstacles with a constant velocity: displacement at k and per step
+        kw["xy_drift"] = rng.normal(0, 2, (2, 2))
+        kw["z_drift"] = rng.normal(0, 1, 2)
+        kw["clearance_motion"] = rng.normal(0, 3, (len(OBS), 6))
     return MPCProblem(
         model=MODEL,
         dt=0.5,
@@ -79,6 +85,7 @@ CASES = {
     "uav_terms": {"nb": True},
     "clearance_rows": {"clear": True},
     "everything": {"xy": True, "z": True, "nb": True, "clear": True},
+    "moving_obstacles": {"xy": True, "z": True, "clear": True, "moving": True},
 }
 
 
@@ -177,3 +184,20 @@ def test_padded_problem_is_the_same_problem():
         a, b = p.evaluate(U), q.evaluate(U)
         assert a.cost == pytest.approx(b.cost, rel=1e-12)
         assert a.violation == pytest.approx(b.violation, abs=1e-12)
+
+
+def test_moving_obstacle_rows_are_the_static_sdf_at_the_displaced_point():
+    """Clearance row at step s = required - sdf(p(s) - (d_k + s d)) (constant velocity)."""
+    rng = np.random.default_rng(11)
+    p = make_problem(rng, clear=True, moving=True)
+    U = p.decode(rng.uniform(size=p.n_free))
+    ev = p.evaluate(U)
+    pos = ev.trajectory[:, [0, 1, 4]]
+    first = p.horizon * MODEL.n_constraint_rows
+    steps = np.arange(MODEL.position_delay_steps + 1, p.horizon + 1)
+    for j, o in enumerate(OBS):
+        m = p.clearance_motion[j]
+        shifted = pos[steps] - (m[:3] + steps[:, None] * m[3:])
+        expect = 2.0 - o.signed_distance(shifted)
+        got = ev.rows[first + j * len(steps) : first + (j + 1) * len(steps)]
+        np.testing.assert_allclose(got, expect, atol=1e-9)

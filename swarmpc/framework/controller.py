@@ -166,7 +166,7 @@ class SwarmController:
         n = states.shape[0]
         ctrls = [self.uav(i) for i in range(n)]
         claims = [
-            c.priority_claim(states[i], reference[i], leader_state) for i, c in enumerate(ctrls)
+            c.priority_claim(states[i], reference[i], leader_state, k) for i, c in enumerate(ctrls)
         ]
         ranks = agree_priorities(claims)
         deps = self._dependencies(states, ranks, ctrls[0] if ctrls else None)

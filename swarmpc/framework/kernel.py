@@ -17,12 +17,17 @@ Array layouts (n_* are row counts; everything SI, angles in rad):
     desired x_d, y_d, z_d, psi_d at k + s (eq. 6; psi_d = leader yaw).
 ``wts`` (8 + n_u,)
     Q^xy diagonal (3), Q^z, terminal Q^xy (3), terminal Q^z, R per control (eqs. 10-11).
-``oxy`` (n_xy, 4)
-    horizontal obstacle terms: on, c_x, c_y, R^xy (eqs. 12, 14, 17).
-``oz`` (n_z, 3)
-    altitude obstacle terms: on, z target, weight (eqs. 13, 15, 18).
-``kinds`` (n_oc,), ``oc`` (n_oc, 8), ``ocm`` (n_oc, 2)
-    clearance rows: obstacle kind code, its parameter row, and (on, required clearance).
+``oxy`` (n_xy, 6)
+    horizontal obstacle terms: on, c_x, c_y, R^xy (eqs. 12, 14, 17), and the centre's
+    displacement per step (m) of a moving obstacle: the centre at step s is c + s (d_x, d_y).
+``oz`` (n_z, 4)
+    altitude obstacle terms: on, z target, weight (eqs. 13, 15, 18), and the target's
+    displacement per step (m) of a moving obstacle.
+``kinds`` (n_oc,), ``oc`` (n_oc, 8), ``ocm`` (n_oc, 2), ``ocv`` (n_oc, 6)
+    clearance rows: obstacle kind code, its parameter row (its geometry at t = 0), (on,
+    required clearance), and its motion: displacement at time k (3) and per step (3) (m);
+    the signed distance at step s is the sdf of ``p(s) - (d_k + s d)`` (moving obstacles,
+    issue 7: a constant velocity known to the UAVs; zeros for static ones).
 ``nbp`` (n_nb, 3 (N_p + 1)), ``nbf`` (n_nb, 3)
     higher-priority UAV plans (x, y, z per step) and (term on, separation row on, required
     separation) (eqs. 19-20).
@@ -74,7 +79,9 @@ def safe_inv(gap, eps):
     return select(gap > eps, 1.0 / fmax(gap, eps), (2.0 * eps - gap) / (eps * eps))
 
 
-def problem_kernel(U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nbf, tp, traj, g):
+def problem_kernel(
+    U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, ocv, nbp, nbf, tp, traj, g
+):
     """Roll out eq. 9, write the constraint rows ``g <= 0`` and return (J_xy, J_z).
 
     J_xy is eq. 21 (tracking eq. 10 + obstacle xy terms eqs. 12, 14, 17 + UAV terms eq. 19),
@@ -114,8 +121,8 @@ def problem_kernel(U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nb
     for j in range(oxy.shape[0]):
         on = oxy[j, 0] > 0.5
         for s in range(Np + 1):
-            dx = traj[s, IX] - oxy[j, 1]
-            dy = traj[s, IY] - oxy[j, 2]
+            dx = traj[s, IX] - (oxy[j, 1] + s * oxy[j, 4])
+            dy = traj[s, IY] - (oxy[j, 2] + s * oxy[j, 5])
             d = sqrt(dx * dx + dy * dy + NORM_EPS2)
             w = tp[0] * (d / oxy[j, 3]) * (d / oxy[j, 3])
             term = w * (Np - s) * safe_inv(d - tp[1] - oxy[j, 3], tp[2])
@@ -124,7 +131,7 @@ def problem_kernel(U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nb
     for j in range(oz.shape[0]):
         on = oz[j, 0] > 0.5
         for s in range(Np + 1):
-            dz = oz[j, 1] - traj[s, IZ]
+            dz = oz[j, 1] + s * oz[j, 3] - traj[s, IZ]
             jz = jz + select(on, oz[j, 2] * (Np - s) * dz * dz, 0.0)
     # UAV-UAV terms, eqs. 19-20, against the higher-priority UAVs' plans
     for j in range(nbp.shape[0]):
@@ -147,7 +154,10 @@ def problem_kernel(U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nb
             r += 1
     for j in range(oc.shape[0]):
         for s in range(DELAY + 1, Np + 1):
-            sd = sdf_dispatch(kinds[j], traj[s, IX], traj[s, IY], traj[s, IZ], oc[j, :])
+            px = traj[s, IX] - (ocv[j, 0] + s * ocv[j, 3])
+            py = traj[s, IY] - (ocv[j, 1] + s * ocv[j, 4])
+            pz = traj[s, IZ] - (ocv[j, 2] + s * ocv[j, 5])
+            sd = sdf_dispatch(kinds[j], px, py, pz, oc[j, :])
             g[r] = select(ocm[j, 0] > 0.5, ocm[j, 1] - sd, -1.0)
             r += 1
     for j in range(nbp.shape[0]):
@@ -209,10 +219,11 @@ def member_eval(z, pa):
 
     ``pa`` is the tuple built by :meth:`swarmpc.framework.problem.MPCProblem.numba_args`.
     """
-    x0, ufix, free, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nbf, tp, traj, g, U, xw = pa
+    x0, ufix, free, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, ocv, nbp, nbf, tp = pa[:17]
+    traj, g, U, xw = pa[17:]
     decode(z, x0, ufix, free, Nm, mp, U, xw)
     jxy, jz = problem_kernel(
-        U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, nbp, nbf, tp, traj, g
+        U, x0, ref, Np, Nm, wts, mp, oxy, oz, kinds, oc, ocm, ocv, nbp, nbf, tp, traj, g
     )
     viol = 0.0
     for r in range(g.shape[0]):

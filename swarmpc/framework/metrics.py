@@ -129,7 +129,7 @@ def run_metrics(run: Any) -> dict:
     intrusions_after_start = 0
     collisions = 0
     for o in sc.obstacles:
-        sd = o.signed_distance(pos)
+        sd = o.signed_distance_at(pos, run.times[: K + 1, None])  # moving obstacles: at t_k
         clear[o.name] = float(sd.min())
         intrusions += int(np.sum(sd < rp - 1e-6))
         intrusions_after_start += int(np.sum(sd[1:] < np.minimum(rp, sd[:1]) - 1e-6))

@@ -181,7 +181,13 @@ class MPCProblem:
     kind_table
         Obstacle classes in dispatch order (shared by every problem of a run).
     xy_terms, z_terms
-        Active obstacle terms: rows (c_x, c_y, R^xy) and (z target, weight).
+        Active obstacle terms: rows (c_x, c_y, R^xy) and (z target, weight), at time k.
+    xy_drift, z_drift
+        Per step displacement (m) of each xy term's centre (n_xy, 2) and of each z term's
+        target (n_z,) (moving obstacles; default zeros).
+    clearance_motion
+        Per clearance row: the obstacle's displacement at time k (3) and per step (3) (m)
+        relative to its parameter row (moving obstacles; default zeros), shape (n_oc, 6).
     neighbours
         Higher-priority plans, shape (n_nb, N_p + 1, 3) (m).
     neighbour_flags
@@ -212,6 +218,9 @@ class MPCProblem:
         neighbours: np.ndarray | None = None,
         neighbour_flags: np.ndarray | None = None,
         feasibility_tolerance: float = 1e-6,
+        xy_drift: np.ndarray | None = None,
+        z_drift: np.ndarray | None = None,
+        clearance_motion: np.ndarray | None = None,
     ) -> None:
         self.model = model
         self.dt = float(dt)
@@ -231,10 +240,13 @@ class MPCProblem:
         self.clearance_kinds = np.asarray(clearance_kinds, dtype=np.int64).reshape(n)
         self.clearance_params = _rows(clearance_params, n, Obstacle.PARAM_WIDTH)
         self.clearance_flags = _rows(clearance_flags, n, 2)
+        self.clearance_motion = _rows(clearance_motion, n, 6)
         xy = _rows(xy_terms, None, 3)
-        self.oxy = np.column_stack([np.ones(len(xy)), xy]) if len(xy) else np.zeros((0, 4))
+        dxy = _rows(xy_drift, len(xy), 2)
+        self.oxy = np.column_stack([np.ones(len(xy)), xy, dxy]) if len(xy) else np.zeros((0, 6))
         zt = _rows(z_terms, None, 2)
-        self.oz = np.column_stack([np.ones(len(zt)), zt]) if len(zt) else np.zeros((0, 3))
+        dz = _rows(z_drift, len(zt), 1)
+        self.oz = np.column_stack([np.ones(len(zt)), zt, dz]) if len(zt) else np.zeros((0, 4))
         if neighbours is None or len(neighbours) == 0:
             self.nbp = np.zeros((0, 3 * (self.horizon + 1)))
             self.nbf = np.zeros((0, 3))
@@ -292,6 +304,7 @@ class MPCProblem:
             self.clearance_kinds,
             self.clearance_params,
             self.clearance_flags,
+            self.clearance_motion,
             self.nbp,
             self.nbf,
             self.term_params,
@@ -392,6 +405,7 @@ class MPCProblem:
             self.oz,
             self.clearance_params,
             self.clearance_flags,
+            self.clearance_motion,
             self.nbp,
             self.nbf,
             self.term_params,
@@ -458,6 +472,7 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         ("oz", problem.oz.shape),
         ("oc", problem.clearance_params.shape),
         ("ocm", problem.clearance_flags.shape),
+        ("ocv", problem.clearance_motion.shape),
         ("nbp", problem.nbp.shape),
         ("nbf", problem.nbf.shape),
         ("tp", problem.term_params.shape),
@@ -499,6 +514,7 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         kinds,
         mats["oc"],
         mats["ocm"],
+        mats["ocv"],
         mats["nbp"],
         mats["nbf"],
         mats["tp"],
@@ -526,7 +542,7 @@ def padded(problem: MPCProblem) -> MPCProblem:
     kinds = problem.clearance_kinds
     order = np.argsort(kinds, kind="stable")
     new_kinds: list[int] = []
-    params, flags = [], []
+    params, flags, motion = [], [], []
     for kind in sorted(set(int(k) for k in kinds)):
         idx = [int(i) for i in order if kinds[i] == kind]
         cap = _bucket(len(idx))
@@ -534,13 +550,16 @@ def padded(problem: MPCProblem) -> MPCProblem:
             new_kinds.append(kind)
             params.append(problem.clearance_params[i])
             flags.append(problem.clearance_flags[i])
+            motion.append(problem.clearance_motion[i])
         for _ in range(cap - len(idx)):
             new_kinds.append(kind)
             params.append(problem.clearance_params[idx[0]])
             flags.append(np.array([0.0, 0.0]))
+            motion.append(np.zeros(6))
     n_xy, n_z, n_nb = len(problem.oxy), len(problem.oz), len(problem.nbp)
-    oxy = np.vstack([problem.oxy, np.tile([0.0, 0.0, 0.0, 1.0], (_bucket(n_xy) - n_xy, 1))])
-    oz = np.vstack([problem.oz, np.zeros((_bucket(n_z) - n_z, 3))])
+    pad_xy = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (_bucket(n_xy) - n_xy, 1))
+    oxy = np.vstack([problem.oxy, pad_xy])
+    oz = np.vstack([problem.oz, np.zeros((_bucket(n_z) - n_z, 4))])
     far = np.full((_bucket(n_nb) - n_nb, problem.nbp.shape[1]), 1.0e6)
     nbp = np.vstack([problem.nbp, far])
     nbf = np.vstack([problem.nbf, np.zeros((_bucket(n_nb) - n_nb, 3))])
@@ -549,6 +568,7 @@ def padded(problem: MPCProblem) -> MPCProblem:
     out.clearance_kinds = np.asarray(new_kinds, dtype=np.int64)
     out.clearance_params = np.asarray(params, dtype=float).reshape(-1, Obstacle.PARAM_WIDTH)
     out.clearance_flags = np.asarray(flags, dtype=float).reshape(-1, 2)
+    out.clearance_motion = np.asarray(motion, dtype=float).reshape(-1, 6)
     out.oxy, out.oz, out.nbp, out.nbf = oxy, oz, nbp, nbf
     out.n_rows = row_count(problem.model, problem.horizon, len(new_kinds), len(nbp))
     out._pa = None

@@ -212,6 +212,67 @@ class Obstacle(abc.ABC):
         """One-line description for summaries and figure legends."""
         return f"{self.kind} {self.name}"
 
+    # --- moving obstacles (issue 7): a constant velocity known to the UAVs ----------------
+    # The geometry (parameter row, sdf, FCL object) is the obstacle at t = 0; at time t it is
+    # translated by velocity * t. Works for every obstacle kind, built-in or plugin.
+    @property
+    def velocity(self) -> np.ndarray:
+        """Constant velocity (m/s), shape (3,); zeros for a static obstacle."""
+        return np.array(getattr(self, "_velocity", (0.0, 0.0, 0.0)), dtype=float)
+
+    @property
+    def moving(self) -> bool:
+        """Whether the obstacle has a non-zero velocity."""
+        return bool(np.any(self.velocity != 0.0))
+
+    def with_velocity(self, velocity: Any) -> Obstacle:
+        """A copy of this obstacle moving at ``velocity`` (m/s, 3 finite numbers)."""
+        import copy
+
+        v = np.asarray(velocity, dtype=float).reshape(-1)
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise ValueError(f"velocity must be 3 finite numbers (m/s), got {velocity!r}")
+        out = copy.copy(self)
+        object.__setattr__(out, "_velocity", tuple(float(x) for x in v))
+        return out
+
+    def displacement(self, t: float) -> np.ndarray:
+        """Translation (m) of the obstacle at time ``t`` (s) from its t = 0 geometry, (3,)."""
+        return self.velocity * float(t)
+
+    def signed_distance_at(self, points: np.ndarray, t: Any) -> np.ndarray:
+        """Signed distance (m) of points (..., 3) to the obstacle at time(s) ``t`` (s);
+        ``t`` broadcasts against the points' leading axes."""
+        t = np.asarray(t, dtype=float)[..., None]
+        return self.signed_distance(np.asarray(points, dtype=float) - self.velocity * t)
+
+    def activation_at(self, state: np.ndarray, t: float, settings: Any) -> Activation:
+        """:meth:`activation` for the obstacle at time ``t``: computed in the obstacle's frame
+        (the UAV's position minus the displacement, its velocity minus the obstacle's, for
+        the semi-decoupled state layout [x, y, v, psi, z, lambda]), the term centres and
+        altitude targets moved back to the world frame."""
+        if not self.moving:
+            return self.activation(state, settings)
+        d = self.displacement(t)
+        vel = self.velocity
+        x = np.array(state, dtype=float)
+        vx = x[2] * np.sin(x[3]) - vel[0]
+        vy = x[2] * np.cos(x[3]) - vel[1]
+        x[0] -= d[0]
+        x[1] -= d[1]
+        x[4] -= d[2]
+        x[2] = np.hypot(vx, vy)
+        x[3] = np.arctan2(vx, vy)
+        x[5] -= vel[2]
+        act = self.activation(x, settings)
+        xy = act.xy_term
+        zt = act.z_term
+        return dataclasses.replace(
+            act,
+            xy_term=None if xy is None else (xy[0] + d[0], xy[1] + d[1], xy[2]),
+            z_term=None if zt is None else (zt[0] + d[2], zt[1]),
+        )
+
 
 @dataclasses.dataclass(kw_only=True)
 class SolveResult:

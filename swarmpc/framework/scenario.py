@@ -19,11 +19,18 @@ File format (units are part of the key names: ``_m`` metres, ``_mps`` m/s, ``_mp
     [[formation]]         t_start_s, t_end_s, shape, offsets_m = [[x, y, z], ...] (one row per
                           UAV, leader body frame; contiguous, from 0 to at least duration_s)
     [[obstacles]]         kind (a registered obstacle) + that kind's keys; name (unique,
-                          default "<kind> <i>"); a cylinder's height_m may be inf
+                          default "<kind> <i>"); a cylinder's height_m may be inf;
+                          optional velocity_mps = [vx, vy, vz]: a moving obstacle (constant
+                          velocity known to the UAVs; the geometry given is the one at t = 0)
     [mpc]                 any field of :class:`~swarmpc.framework.settings.MPCSettings` under
                           its own name (tuples as arrays); absent fields take their defaults
     [solver]              name (a registered solver, default "apcmpio")
     [solver.options]      free-form table handed to the solver
+
+Sanity bounds (they keep every computed distance finite; no real mission comes near them):
+at most 1,000,000 samples (``duration_s / dt_s``), ``dt_s <= 3600``, prediction horizons of at
+most 1000 samples, coordinates and formation offsets within +-1e7 m, leader speeds and climb
+rates within +-1e4 m/s.
 
 Every error is a :class:`~swarmpc.framework.errors.ConfigurationError` whose text is one line,
 ``<file>: <key path>: <what is wrong>`` (e.g. ``paper.toml: obstacles[2].radius_m: must be >
@@ -85,6 +92,15 @@ _UAV_KEYS = ("name", "x_m", "y_m", "z_m", "v_mps", "psi_deg", "lambda_mps")
 _FORMATION_KEYS = ("t_start_s", "t_end_s", "shape", "offsets_m")
 _SOLVER_KEYS = ("name", "options")
 _TIME_TOL = 1e-9
+#: sanity bounds (module docstring): samples of a run, dt (s), horizon, coordinates (m),
+#: leader speeds (m/s)
+_MAX_STEPS = 1_000_000
+_MAX_DT_S = 3600.0
+_MAX_HORIZON = 1000
+_MAX_COORD_M = 1.0e7
+_MAX_SPEED_MPS = 1.0e4
+#: TOML integers are 64-bit signed
+_INT64 = (-(2**63), 2**63 - 1)
 _MISSING: Any = object()
 _OVERRIDE_SOURCE = "--set"
 
@@ -202,9 +218,20 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
+def _one_line(text: str) -> str:
+    """``text`` on one printable line: line breaks become spaces, other control characters
+    (and the Unicode line / paragraph separators) are escaped."""
+    text = " ".join(str(text).splitlines())
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
+
+
 def _check_keys(table: Mapping[str, Any], allowed: Sequence[str], path: str, what: str) -> None:
     """Reject keys outside ``allowed`` with a did-you-mean suggestion."""
     for key in table:
+        if not isinstance(key, str):  # only a dict built in Python can have these
+            raise ConfigurationError(
+                f"{what} names must be strings, got {_show(key)} ({_tname(key)})", path or None
+            )
         if key not in allowed:
             raise ConfigurationError(
                 f"unknown {what}{_suggest(key, allowed)} (allowed: {', '.join(allowed)})",
@@ -246,8 +273,11 @@ def _tables(
     return value
 
 
-def _float_value(value: Any, path: str, *, allow_inf: bool = False, cond: str = "") -> float:
-    """A TOML number as a float: not a boolean, not NaN, infinite only when allowed."""
+def _float_value(
+    value: Any, path: str, *, allow_inf: bool = False, cond: str = "", bound: float | None = None
+) -> float:
+    """A TOML number as a float: not a boolean, not NaN, infinite only when allowed, and
+    ``|value| <= bound`` when a (sanity) bound is given."""
     allowed = "a finite number" + (" or inf" if allow_inf else "") + (f" {cond}" if cond else "")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigurationError(f"must be {allowed}, got {_show(value)} ({_tname(value)})", path)
@@ -260,18 +290,28 @@ def _float_value(value: Any, path: str, *, allow_inf: bool = False, cond: str = 
         raise ConfigurationError(f"must be > 0, got {_show(x)}", path)
     if cond == ">= 0" and not x >= 0:
         raise ConfigurationError(f"must be >= 0, got {_show(x)}", path)
+    if bound is not None and not abs(x) <= bound:
+        raise ConfigurationError(
+            f"must be within +-{bound:g} (a sanity bound), got {_show(x)}", path
+        )
     return x
 
 
 def _num(
-    table: Mapping[str, Any], key: str, path: str, *, cond: str = "", default: Any = _MISSING
+    table: Mapping[str, Any],
+    key: str,
+    path: str,
+    *,
+    cond: str = "",
+    default: Any = _MISSING,
+    bound: float | None = None,
 ) -> float:
-    """Required (or defaulted) finite float ``table[key]``."""
+    """Required (or defaulted) finite float ``table[key]`` (``|value| <= bound`` if given)."""
     if key not in table:
         if default is _MISSING:
             raise ConfigurationError("missing required key (a number)", _join(path, key))
         return float(default)
-    return _float_value(table[key], _join(path, key), cond=cond)
+    return _float_value(table[key], _join(path, key), cond=cond, bound=bound)
 
 
 def _str(
@@ -318,6 +358,21 @@ def _clean_degree_keys(table: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _check_integers(node: Any, path: str) -> None:
+    """Reject integers outside TOML's 64-bit range (TOML 1.0; ``tomllib`` reads any size, and
+    ``float()`` of a huge one overflows)."""
+    if isinstance(node, Mapping):
+        for key, value in node.items():
+            _check_integers(value, _join(path, str(key)))
+    elif isinstance(node, list):
+        for j, value in enumerate(node):
+            _check_integers(value, f"{path}[{j}]")
+    elif isinstance(node, int) and not _INT64[0] <= node <= _INT64[1]:  # bool is in range
+        raise ConfigurationError(
+            f"integer outside the 64-bit range of TOML, got {_show(node)}", path or None
+        )
+
+
 def _registered(registry: Any, kind: str, name: Any, path: str, *, load: bool = True) -> Any:
     """Class registered under ``name`` (None unless ``load``), or a ConfigurationError listing
     the known names."""
@@ -337,7 +392,7 @@ def _plugin_call(fn: Any, path: str, *args: Any) -> Any:
         return fn(*args)
     except ConfigurationError:
         raise
-    except (TypeError, ValueError, KeyError) as exc:
+    except (TypeError, ValueError, KeyError, ArithmeticError) as exc:
         raise ConfigurationError(f"invalid table: {exc}".replace("\n", " "), path) from exc
 
 
@@ -352,7 +407,20 @@ def _parse_header(raw: Mapping[str, Any]) -> tuple[str, str, float, float, int]:
     description = _str(sec, "description", "scenario", default="", nonempty=False)
     duration = _num(sec, "duration_s", "scenario", cond="> 0")
     dt = _num(sec, "dt_s", "scenario", cond="> 0")
-    n = round(duration / dt)
+    if dt > _MAX_DT_S:
+        raise ConfigurationError(
+            f"must be at most {_MAX_DT_S:g} s (a sanity bound), got {dt!r}", "scenario.dt_s"
+        )
+    samples = duration / dt
+    if not samples <= _MAX_STEPS + 0.5:  # also catches inf: round() would overflow
+        # blame the duration when no admissible dt could make it short enough
+        key = "duration_s" if duration > _MAX_STEPS * _MAX_DT_S else "dt_s"
+        raise ConfigurationError(
+            f"duration_s={duration!r} s gives {samples:.6g} samples of dt_s={dt!r} s, at most "
+            f"{_MAX_STEPS} are allowed (a sanity bound)",
+            f"scenario.{key}",
+        )
+    n = round(samples)
     if n < 1 or abs(n * dt - duration) > _TIME_TOL * max(1.0, duration):
         raise ConfigurationError(
             f"must be a multiple of dt_s={dt!r} s (within 1e-9), got {duration!r} s "
@@ -417,12 +485,12 @@ def _parse_leader(raw: Mapping[str, Any], duration: float, dt: float) -> Virtual
     sec = _table(raw, "leader", "", required=True)
     assert sec is not None
     _check_keys(sec, _LEADER_KEYS, "leader", "key")
-    x = _num(sec, "x_m", "leader")
-    y = _num(sec, "y_m", "leader")
-    z = _num(sec, "z_m", "leader")
-    v = _num(sec, "v_mps", "leader", cond=">= 0")
+    x = _num(sec, "x_m", "leader", bound=_MAX_COORD_M)
+    y = _num(sec, "y_m", "leader", bound=_MAX_COORD_M)
+    z = _num(sec, "z_m", "leader", bound=_MAX_COORD_M)
+    v = _num(sec, "v_mps", "leader", cond=">= 0", bound=_MAX_SPEED_MPS)
     psi = math.radians(_num(sec, "psi_deg", "leader"))
-    lam = _num(sec, "lambda_mps", "leader", default=0.0)
+    lam = _num(sec, "lambda_mps", "leader", default=0.0, bound=_MAX_SPEED_MPS)
     rows = _tables(sec, "segments", "leader", required=True, header="leader.segments")
     if not rows:
         raise ConfigurationError(
@@ -435,9 +503,9 @@ def _parse_leader(raw: Mapping[str, Any], duration: float, dt: float) -> Virtual
         _check_keys(row, _SEGMENT_KEYS, p, "key")
         t0 = _num(row, "t_start_s", p)
         t1 = _num(row, "t_end_s", p)
-        sv = _num(row, "v_mps", p, cond=">= 0")
+        sv = _num(row, "v_mps", p, cond=">= 0", bound=_MAX_SPEED_MPS)
         yaw = _num(row, "yaw_rate_degps", p, default=0.0)
-        climb = _num(row, "climb_rate_mps", p, default=0.0)
+        climb = _num(row, "climb_rate_mps", p, default=0.0, bound=_MAX_SPEED_MPS)
         intervals.append((t0, t1))
         segments.append((t0, t1, sv, math.radians(yaw), climb))
     _check_coverage(intervals, "leader.segments", "segment", duration)
@@ -482,9 +550,9 @@ def _parse_uavs(raw: Mapping[str, Any], model: Any) -> tuple[tuple[str, ...], np
                 f"{p}.name",
             )
         names.append(name)
-        x = _num(row, "x_m", p)
-        y = _num(row, "y_m", p)
-        z = _num(row, "z_m", p)
+        x = _num(row, "x_m", p, bound=_MAX_COORD_M)
+        y = _num(row, "y_m", p, bound=_MAX_COORD_M)
+        z = _num(row, "z_m", p, bound=_MAX_COORD_M)
         v = _num(row, "v_mps", p)
         psi = math.radians(_num(row, "psi_deg", p))
         lam = _num(row, "lambda_mps", p, default=0.0)
@@ -522,7 +590,7 @@ def _parse_offsets(value: Any, path: str, n_uav: int) -> np.ndarray:
                 f"must be [x, y, z] (3 numbers, m), got {_show(row)}", f"{path}[{j}]"
             )
         for c, comp in enumerate(row):
-            out[j, c] = _float_value(comp, f"{path}[{j}][{c}]")
+            out[j, c] = _float_value(comp, f"{path}[{j}][{c}]", bound=_MAX_COORD_M)
     return out
 
 
@@ -552,6 +620,25 @@ def _parse_formation(raw: Mapping[str, Any], n_uav: int, duration: float) -> For
     )
 
 
+def _velocity(value: Any, path: str) -> tuple[float, float, float] | None:
+    """``velocity_mps = [vx, vy, vz]`` of a moving obstacle (any kind; optional)."""
+    if value is None:
+        return None
+    if not isinstance(value, list | tuple) or len(value) != 3:
+        raise ConfigurationError(
+            f"must be a list of 3 numbers [vx, vy, vz] (m/s), got {value!r}", path
+        )
+    v = tuple(_float_value(x, f"{path}[{j}]") for j, x in enumerate(value))
+    return None if not any(v) else v  # type: ignore[return-value]
+
+
+def _obstacle_table(o: Any) -> dict[str, Any]:
+    table = _clean_degree_keys(o.to_config())
+    if o.moving:
+        table["velocity_mps"] = [float(x) for x in o.velocity]
+    return table
+
+
 def _parse_obstacles(raw: Mapping[str, Any]) -> tuple[Any, ...]:
     from swarmpc.framework import registry
 
@@ -568,7 +655,10 @@ def _parse_obstacles(raw: Mapping[str, Any]) -> tuple[Any, ...]:
         cls = _registered(registry.obstacles, "obstacle kind", row["kind"], f"{p}.kind")
         table = dict(row)
         table.setdefault("name", f"{row['kind']} {i}")
+        velocity = _velocity(table.pop("velocity_mps", None), f"{p}.velocity_mps")
         obstacle = _plugin_call(cls.from_config, p, table, p)
+        if velocity is not None:
+            obstacle = obstacle.with_velocity(velocity)
         name = getattr(obstacle, "name", table["name"])
         if name in names:
             raise ConfigurationError(
@@ -672,12 +762,20 @@ def _parse_mpc(raw: Mapping[str, Any]) -> MPCSettings:
     _check_keys(sec, list(fields), "mpc", "key")
     kwargs = {key: _convert(value, fields[key], f"mpc.{key}") for key, value in sec.items()}
     try:
-        return MPCSettings(**kwargs)
+        mpc = MPCSettings(**kwargs)
     except ConfigurationError as exc:
         path = exc.path or "mpc"
         if not (path == "mpc" or path.startswith("mpc.")):
             path = f"mpc.{path}"
         raise ConfigurationError(exc.reason, path) from None
+    for name in ("horizon_long", "horizon_short"):
+        if getattr(mpc, name) > _MAX_HORIZON:
+            raise ConfigurationError(
+                f"must be at most {_MAX_HORIZON} samples (a sanity bound), got "
+                f"{_show(getattr(mpc, name))}",
+                f"mpc.{name}",
+            )
+    return mpc
 
 
 def _parse_solver(raw: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
@@ -723,6 +821,7 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
     try:
         if not isinstance(raw, Mapping):
             raise ConfigurationError(f"must be a TOML document (a table), got {_tname(raw)}")
+        _check_integers(raw, "")
         _check_keys(raw, _SECTIONS, "", "section")
         name, description, duration, dt, seed = _parse_header(raw)
         model = _parse_model(raw)
@@ -733,8 +832,8 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
         mpc = _parse_mpc(raw)
         solver_name, solver_options = _parse_solver(raw)
     except ConfigurationError as exc:
-        reason = " ".join(str(exc.reason).splitlines())
-        raise ConfigurationError(reason, exc.path, source) from None
+        path = _one_line(exc.path) if exc.path else None
+        raise ConfigurationError(_one_line(exc.reason), path, source) from None
     return Scenario(
         name=name,
         description=description,
@@ -783,9 +882,11 @@ def _parse_override(text: str) -> tuple[str, list[str | int], Any]:
     if not value_text:
         raise ConfigurationError("override has an empty value", key, _OVERRIDE_SOURCE)
     try:
-        value = tomllib.loads(f"v = {value_text}")["v"]
+        doc = tomllib.loads(f"v = {value_text}")
     except tomllib.TOMLDecodeError:
-        value = value_text  # a bare string: solver.name=ipopt
+        doc = {}
+    # a bare string (solver.name=ipopt), or text that is more than one TOML value
+    value = doc["v"] if list(doc) == ["v"] else value_text
     return key, tokens, value
 
 
@@ -838,8 +939,13 @@ def _apply_override(raw: dict[str, Any], key: str, tokens: list[str | int], valu
 
 
 def _blame_override(exc: ConfigurationError, keys: Sequence[str]) -> bool:
+    """Is the error about an overridden key, inside one, or about a table an override made
+    (``--set nosuch.key=1`` -> ``nosuch: unknown section``)?"""
     path = exc.path or ""
-    return any(path == k or path.startswith((k + ".", k + "[")) for k in keys)
+    return bool(path) and any(
+        path == k or path.startswith((k + ".", k + "[")) or k.startswith((path + ".", path + "["))
+        for k in keys
+    )
 
 
 def parse_scenario(text: str, source: str | None = None, overrides: Sequence[str] = ()) -> Scenario:
@@ -873,8 +979,12 @@ def _parse_text(
         overrides = [overrides]
     keys = []
     for item in overrides:
-        key, tokens, value = _parse_override(item)
-        _apply_override(raw, key, tokens, value)
+        try:
+            key, tokens, value = _parse_override(item)
+            _apply_override(raw, key, tokens, value)
+        except ConfigurationError as exc:
+            path = _one_line(exc.path) if exc.path else None
+            raise ConfigurationError(_one_line(exc.reason), path, exc.source) from None
         keys.append(key.replace(" ", ""))
     try:
         scenario = scenario_from_dict(raw, display)
@@ -1041,7 +1151,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "leader": leader_table,
         "uavs": uavs,
         "formation": formation,
-        "obstacles": [_clean_degree_keys(o.to_config()) for o in s.obstacles],
+        "obstacles": [_obstacle_table(o) for o in s.obstacles],
         "mpc": mpc,
         "solver": {"name": s.solver_name, "options": copy.deepcopy(s.solver_options)},
     }

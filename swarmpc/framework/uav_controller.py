@@ -313,7 +313,11 @@ class UAVController:
 
     # --- shared information ------------------------------------------------------------
     def priority_claim(
-        self, state: np.ndarray, reference: np.ndarray, leader_state: np.ndarray
+        self,
+        state: np.ndarray,
+        reference: np.ndarray,
+        leader_state: np.ndarray,
+        k: int = 0,
     ) -> PriorityClaim:
         """This UAV's claim for the priority agreement (section 3.3) at the current sample.
 
@@ -326,11 +330,14 @@ class UAVController:
             row 0 is the anticipated position of rule 3.
         leader_state
             Virtual leader state, shape (n_x,) (rule 2).
+        k
+            Sample index (where moving obstacles are at t = k dt; 0 for static ones).
         """
+        k = _check_index(k, "k", 0)
         x0 = self._check_state(state, "state")
         ref = self._check_reference(reference, "reference")
         lead = self._check_state(leader_state, "leader_state")
-        acts, _ = self._decide(x0)
+        acts, _ = self._decide(x0, k)
         p0, pl = self._position(x0), self._position(lead)
         return PriorityClaim(
             uav_id=self.uav_id,
@@ -400,7 +407,7 @@ class UAVController:
         x0 = self._check_state(state, "state")
         ref = self._check_reference(reference, "reference")
         plans = self._higher_priority_plans(k, neighbours, priority)
-        acts, horizon = self._decide(x0)
+        acts, horizon = self._decide(x0, k)
         rec = self._solve(k, x0, ref, horizon, priority, acts, plans)
         self._prev_plan = rec.plan
         return rec
@@ -474,12 +481,14 @@ class UAVController:
         ix, iy, iz = self.model.position_indices
         return x[..., [ix, iy, iz]]
 
-    def _decide(self, x0: np.ndarray) -> tuple[list[Activation], int]:
-        """Activations and N_p (eq. 23) from the state at k (memoised for the last state)."""
-        key = x0.tobytes()
+    def _decide(self, x0: np.ndarray, k: int) -> tuple[list[Activation], int]:
+        """Activations and N_p (eq. 23) from the state at k (memoised for the last state),
+        against the obstacles where they are at t = k dt."""
+        key = x0.tobytes() + int(k).to_bytes(8, "little")
         if self._decision is None or self._decision[0] != key:
             s = self.settings
-            acts = [o.activation(x0, s) for o in self.obstacles]
+            t = k * self.dt
+            acts = [o.activation_at(x0, t, s) for o in self.obstacles]
             horizon = horizon_for(acts, s.detection_rule, s.horizon_long, s.horizon_short)
             self._decision = (key, acts, horizon)
         return self._decision[1], self._decision[2]
@@ -505,7 +514,7 @@ class UAVController:
         p0 = self._position(x0)
         ref = ref_full[: horizon + 1]
         warm = self._warm_start(x0)
-        base = self._assemble(x0, p0, ref, horizon, acts, plans, warm)
+        base = self._assemble(x0, p0, ref, horizon, acts, plans, warm, k * self.dt)
         rng = np.random.default_rng([self.seed, k, i])
         t0 = time.perf_counter()
         results: list[SolveResult] = []
@@ -609,7 +618,7 @@ class UAVController:
                     z[sidx * nf + f] = 0.0
         return problem.decode(z)
 
-    def _assemble(self, x0, p0, ref, horizon, acts, plans, warm) -> dict:
+    def _assemble(self, x0, p0, ref, horizon, acts, plans, warm, t) -> dict:
         """Everything of the problem that does not depend on which controls are free."""
         s = self.settings
         rp = s.protection_radius
@@ -617,16 +626,22 @@ class UAVController:
         # 1-Lipschitz and the UAV moves at most step_reach per sample, so an obstacle farther
         # than N_p step_reach + R^p cannot bring a clearance row above zero (culled rows
         # would all be negative: same cost, same violation)
-        clear_idx, clear_flags = [], []
+        # (a moving obstacle closes in by at most |v| dt per sample more)
+        clear_idx, clear_flags, motion = [], [], []
         for j, o in enumerate(self.obstacles):
-            sd = float(o.signed_distance(p0))
-            if sd > horizon * self.step_reach + rp:
+            sd = float(o.signed_distance_at(p0, t))
+            closing = self.step_reach + float(np.linalg.norm(o.velocity)) * self.dt
+            if sd > horizon * closing + rp:
                 continue
             margin = rp if s.intrusion_rule == "strict" else min(rp, sd)
             clear_idx.append(j)
             clear_flags.append((1.0, margin))
-        xy = [a.xy_term for a in acts if a.xy_term is not None]
-        zt = [a.z_term for a in acts if a.z_term is not None]
+            motion.append((*o.displacement(t), *(o.velocity * self.dt)))
+        pairs = list(zip(self.obstacles, acts, strict=True))
+        xy = [a.xy_term for o, a in pairs if a.xy_term is not None]
+        xy_drift = [o.velocity[:2] * self.dt for o, a in pairs if a.xy_term is not None]
+        zt = [a.z_term for o, a in pairs if a.z_term is not None]
+        z_drift = [o.velocity[2] * self.dt for o, a in pairs if a.z_term is not None]
         # higher-priority neighbours that can interact (eqs. 19-20, hard separation): this
         # UAV is within s step_reach of p0 at step s, so a plan q with |q(s) - p0| >
         # s step_reach + interaction_distance at every s can neither bring a separation row
@@ -652,6 +667,9 @@ class UAVController:
             "clear_kinds": [self._obs_kinds[j] for j in clear_idx],
             "clear_params": self._obs_params[clear_idx] if clear_idx else None,
             "clear_flags": np.array(clear_flags) if clear_flags else None,
+            "clear_motion": np.array(motion) if motion else None,
+            "xy_drift": np.array(xy_drift) if xy_drift else None,
+            "z_drift": np.array(z_drift) if z_drift else None,
             "xy": np.array(xy) if xy else None,
             "z": np.array(zt) if zt else None,
             "nb": np.array(nbs) if nbs else None,
@@ -689,6 +707,9 @@ class UAVController:
             neighbours=base["nb"],
             neighbour_flags=base["nbf"],
             feasibility_tolerance=self.settings.feasibility_tolerance,
+            xy_drift=base["xy_drift"],
+            z_drift=base["z_drift"],
+            clearance_motion=base["clear_motion"],
         )
         p.tag = tag
         return p
