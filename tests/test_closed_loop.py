@@ -127,3 +127,10 @@ def test_same_command_twice_gives_identical_trajectory(tmp_path):
     rb, _, _ = read_trajectory(b / "trajectory.csv")
     strip = [{k: v for k, v in r.items() if k != "solve_time_s"} for r in ra]
     assert strip == [{k: v for k, v in r.items() if k != "solve_time_s"} for r in rb]
+
+
+def test_run_is_certified_by_swarmpc_verify(apcmpio_run):
+    from swarmpc.framework.verify import verify_result
+
+    cert = verify_result(apcmpio_run)
+    assert cert.passed, cert

@@ -57,14 +57,20 @@ def test_crossing_is_flown_without_collision_or_intrusion(crossing):
     assert dd.min() >= 2 * rp - 1e-5
 
 
-def test_the_same_flight_planned_against_static_obstacles_collides(crossing):
+@pytest.fixture(scope="module")
+def planned_static(crossing):
+    """The crossing flown by a controller that treats the obstacles as static."""
     sc, _ = crossing
     static = dataclasses.replace(
         sc, obstacles=tuple(o.with_velocity((0.0, 0.0, 0.0)) for o in sc.obstacles)
     )
     assert not any(o.moving for o in static.obstacles)
-    run = simulate(static, solver_name="apcmpio")
-    worst = min(d.min() for d in _truth_clearance(sc, run).values())
+    return simulate(static, solver_name="apcmpio")
+
+
+def test_the_same_flight_planned_against_static_obstacles_collides(crossing, planned_static):
+    sc, _ = crossing
+    worst = min(d.min() for d in _truth_clearance(sc, planned_static).values())
     assert worst < 0.0  # inside a moving obstacle: the prediction of its motion is needed
 
 
@@ -106,3 +112,20 @@ def test_velocity_round_trips_and_bad_velocity_is_named():
         with pytest.raises(ConfigurationError, match=msg) as exc:
             load_scenario("crossing", [f"obstacles[0].velocity_mps={bad}"])
         assert "obstacles[0].velocity_mps" in str(exc.value)
+
+
+def test_verify_certifies_the_crossing_against_the_moving_obstacles(
+    crossing, planned_static, tmp_path
+):
+    from swarmpc.framework.results import write_results
+    from swarmpc.framework.scenario import dump_scenario
+    from swarmpc.framework.verify import verify_result
+
+    sc, run = crossing
+    write_results(run, tmp_path / "moving", figures=False)
+    assert verify_result(tmp_path / "moving").passed
+    # the flight planned against static obstacles, judged against the moving ones, fails
+    write_results(planned_static, tmp_path / "static", figures=False)
+    (tmp_path / "static" / "scenario.toml").write_text(dump_scenario(sc))
+    cert = verify_result(tmp_path / "static")
+    assert not cert.passed

@@ -540,13 +540,22 @@ def _counts(d: dict[str, int]) -> str:
     return ", ".join(f"{k} {v}" for k, v in d.items())
 
 
-def _fcl_distances(obstacles: Sequence[Any], pos: np.ndarray) -> np.ndarray:
-    """FCL signed distance of positions (..., 3) to every obstacle: (n_obs, ...)."""
+def _in_frame(o: Any, pos: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions (K + 1, n, 3) in the frame of obstacle ``o`` (a moving obstacle translates by
+    velocity * t; both motions are linear within a step, so segments stay segments)."""
+    if not getattr(o, "moving", False):
+        return pos
+    return pos - np.asarray(o.velocity) * np.asarray(times, dtype=float)[:, None, None]
+
+
+def _fcl_distances(obstacles: Sequence[Any], pos: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """FCL signed distance of positions (K + 1, n, 3) at ``times`` (K + 1,) to every obstacle
+    where it is at that time: (n_obs, K + 1, n)."""
     from swarmpc.obstacles.fcl_geometry import fcl_signed_distance
 
     if not obstacles:
         return np.empty((0, *pos.shape[:-1]))
-    return np.stack([fcl_signed_distance(o, pos) for o in obstacles])
+    return np.stack([fcl_signed_distance(o, _in_frame(o, pos, times)) for o in obstacles])
 
 
 def _contract_tolerance_detail(scenario: Any) -> dict[str, float]:
@@ -765,7 +774,8 @@ def _subsample_obstacle(
     acc: _Continuous, fl: _Flight, o: Any, sd: np.ndarray, grid: np.ndarray
 ) -> None:
     """Method 2 on every segment of one obstacle that can hold the minimum or a penetration."""
-    P0, P1 = fl.pos[:-1], fl.pos[1:]
+    pos = _in_frame(o, fl.pos, fl.times)
+    P0, P1 = pos[:-1], pos[1:]
     L = np.linalg.norm(P1 - P0, axis=-1)
     lb = np.minimum(np.minimum(sd[:-1], sd[1:]), 0.5 * (sd[:-1] + sd[1:] - L))  # (K, n)
     threshold = max(float(sd.min()), -CLEARANCE_TOL)
@@ -796,11 +806,12 @@ def _ccd_obstacle(fcl: Any, acc: _Continuous, fl: _Flight, o: Any, sd: np.ndarra
     """Method 1 on the segments of one obstacle that can touch it (broad phase: end-point
     Lipschitz bound <= CLEARANCE_TOL); contacts are confirmed by the FCL distance."""
     convex = _is_convex(o)
-    L = np.linalg.norm(fl.pos[1:] - fl.pos[:-1], axis=-1)
+    pos = _in_frame(o, fl.pos, fl.times)
+    L = np.linalg.norm(pos[1:] - pos[:-1], axis=-1)
     near = 0.5 * (sd[:-1] + sd[1:] - L) <= CLEARANCE_TOL  # (K, n)
     acc.ccd_segments += int(near.sum())
     for k, i in np.argwhere(near):
-        p0, p1 = fl.pos[k, i], fl.pos[k + 1, i]
+        p0, p1 = pos[k, i], pos[k + 1, i]
         sc = _ccd_contact(fcl, o, p0, p1)
         if sc is None:
             continue
@@ -933,7 +944,7 @@ def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
 
 def state_checks(scenario: Any, fl: _Flight) -> list[Check]:
     """Every check of one flight except the re-simulation, in report order."""
-    sd = _fcl_distances(scenario.obstacles, fl.pos)  # (n_obs, K + 1, n)
+    sd = _fcl_distances(scenario.obstacles, fl.pos, fl.times)  # (n_obs, K + 1, n)
     return [
         check_table5(scenario, fl),
         check_clearance_sampled(scenario, fl, sd),
