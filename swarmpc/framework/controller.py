@@ -29,6 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.faults import Channel, FaultSettings
 from swarmpc.framework.problem import MPCProblem
 from swarmpc.framework.protocols import MotionModel, Obstacle, Solver
 from swarmpc.framework.settings import MPCSettings
@@ -78,6 +79,11 @@ class SwarmController:
     workers
         Threads solving the UAVs of one wave concurrently (1: one after the other). The
         compiled solver loops release the GIL; IPOPT solves are serialised by its lock.
+    faults
+        Communication faults (:mod:`swarmpc.framework.faults`): with any fault on, plans go
+        through a :class:`~swarmpc.framework.faults.Channel` (losses, delays, noisy
+        positions) and the UAVs are solved one after the other in priority order, each with
+        the newest plans it has received from the higher-priority UAVs.
     """
 
     def __init__(
@@ -91,11 +97,14 @@ class SwarmController:
         seed: int = 0,
         problem_hook: Callable[[MPCProblem, dict[str, Any]], None] | None = None,
         workers: int = 1,
+        faults: FaultSettings | None = None,
     ) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ConfigurationError(f"must be an integer >= 1, got {workers!r}", "workers")
         self.workers = workers
         self._pool: ThreadPoolExecutor | None = None
+        self.faults = faults if faults is not None and faults.active else None
+        self.channel: Channel | None = None
         self.model = model
         self.problem_hook = problem_hook
         self.obstacles = tuple(obstacles)
@@ -109,6 +118,7 @@ class SwarmController:
         """Forget the previous plans (start of a new run)."""
         for ctrl in self._uavs.values():
             ctrl.reset()
+        self.channel = None
 
     def close(self) -> None:
         """Shut the worker threads down (they are started again when needed)."""
@@ -165,6 +175,8 @@ class SwarmController:
         states, reference, leader_state = self._check(states, reference, leader_state)
         n = states.shape[0]
         ctrls = [self.uav(i) for i in range(n)]
+        if self.faults is not None:
+            return self._step_with_faults(k, states, reference, leader_state, ctrls)
         claims = [
             c.priority_claim(states[i], reference[i], leader_state, k) for i, c in enumerate(ctrls)
         ]
@@ -191,6 +203,39 @@ class SwarmController:
             for i, rec in zip(members, recs, strict=True):
                 records[i] = rec
                 plans[i] = ctrls[i].neighbour_plan(rec)
+        return records  # type: ignore[return-value]
+
+    def _step_with_faults(
+        self,
+        k: int,
+        states: np.ndarray,
+        reference: np.ndarray,
+        leader_state: np.ndarray,
+        ctrls: list[UAVController],
+    ) -> list[UAVRecord]:
+        """One step over a faulty channel (see the class docstring)."""
+        n = len(states)
+        if self.channel is None or self.channel.n_uav != n:
+            self.channel = Channel(self.faults, n)  # type: ignore[arg-type]
+        ch = self.channel
+        seen = ch.measure(k, states, self.model.position_indices)
+        claims = [
+            c.priority_claim(seen[i], reference[i], leader_state, k) for i, c in enumerate(ctrls)
+        ]
+        ranks = agree_priorities(claims)
+        records: list[UAVRecord | None] = [None] * n
+        for i, rank in ranks.items():
+            ch.deliver(k)
+            nbs = []
+            for j, rj in ranks.items():
+                if rj >= rank:
+                    break
+                q = ch.plan_for(k, i, j, ctrls[i].max_horizon)
+                if q is not None:
+                    nbs.append(NeighbourPlan(uav_id=j, positions=q, priority=rj))
+            rec = ctrls[i].step(k, seen[i], reference[i], nbs, priority=rank)
+            records[i] = rec
+            ch.broadcast(k, i, ctrls[i].neighbour_plan(rec).positions)
         return records  # type: ignore[return-value]
 
     def _dependencies(

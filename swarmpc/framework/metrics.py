@@ -170,4 +170,5 @@ def run_metrics(run: Any) -> dict:
         "solve_time_max_s": float(np.nanmax(st_t)) if K else None,
         "status_counts": statuses,
         "fallback_counts": fallbacks,
+        "communication": getattr(run, "comm", None),
     }

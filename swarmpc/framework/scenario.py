@@ -26,6 +26,9 @@ File format (units are part of the key names: ``_m`` metres, ``_mps`` m/s, ``_mp
                           its own name (tuples as arrays); absent fields take their defaults
     [solver]              name (a registered solver, default "apcmpio")
     [solver.options]      free-form table handed to the solver
+    [faults]              optional communication faults: packet_loss, delay_steps,
+                          position_noise_m, max_plan_age_steps, seed
+                          (:mod:`swarmpc.framework.faults`)
 
 Sanity bounds (they keep every computed distance finite; no real mission comes near them):
 at most 1,000,000 samples (``duration_s / dt_s``), ``dt_s <= 3600``, prediction horizons of at
@@ -55,6 +58,7 @@ from typing import Any, Literal
 import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.faults import FaultSettings
 from swarmpc.framework.formation import FormationPhase, FormationSchedule
 from swarmpc.framework.leader import LeaderSegment, VirtualLeader
 from swarmpc.framework.settings import MPCSettings
@@ -84,7 +88,17 @@ DEFAULT_MODEL = "semi_decoupled"
 #: solver used when the file has no ``[solver]`` section
 DEFAULT_SOLVER = "apcmpio"
 
-_SECTIONS = ("scenario", "model", "leader", "uavs", "formation", "obstacles", "mpc", "solver")
+_SECTIONS = (
+    "scenario",
+    "model",
+    "leader",
+    "uavs",
+    "formation",
+    "obstacles",
+    "mpc",
+    "solver",
+    "faults",
+)
 _SCENARIO_KEYS = ("name", "description", "duration_s", "dt_s", "seed")
 _LEADER_KEYS = ("x_m", "y_m", "z_m", "v_mps", "psi_deg", "lambda_mps", "segments")
 _SEGMENT_KEYS = ("t_start_s", "t_end_s", "v_mps", "yaw_rate_degps", "climb_rate_mps")
@@ -136,6 +150,8 @@ class Scenario:
         MPC settings (``[mpc]``, Tables 7 and 8).
     solver_name, solver_options
         Registered solver name and its free-form options (``[solver]``).
+    faults
+        Communication faults (``[faults]``, :mod:`swarmpc.framework.faults`; default none).
     source
         Where the scenario came from: a file path, a shipped scenario's name, or None.
 
@@ -160,6 +176,7 @@ class Scenario:
     solver_name: str
     solver_options: dict[str, Any]
     source: str | None = None
+    faults: FaultSettings = dataclasses.field(default_factory=FaultSettings)
 
     @property
     def n_uav(self) -> int:
@@ -831,6 +848,8 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
         obstacles = _parse_obstacles(raw)
         mpc = _parse_mpc(raw)
         solver_name, solver_options = _parse_solver(raw)
+        sec = _table(raw, "faults", "", required=False)
+        faults = FaultSettings.from_config(sec) if sec is not None else FaultSettings()
     except ConfigurationError as exc:
         path = _one_line(exc.path) if exc.path else None
         raise ConfigurationError(_one_line(exc.reason), path, source) from None
@@ -850,6 +869,7 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
         solver_name=solver_name,
         solver_options=solver_options,
         source=source,
+        faults=faults,
     )
 
 
@@ -1154,6 +1174,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "obstacles": [_obstacle_table(o) for o in s.obstacles],
         "mpc": mpc,
         "solver": {"name": s.solver_name, "options": copy.deepcopy(s.solver_options)},
+        **({"faults": s.faults.to_config()} if s.faults.active else {}),
     }
 
 

@@ -63,6 +63,8 @@ class RunResult:
     wall_time: float = 0.0
     first_step_time: float = 0.0
     interrupted: bool = False
+    #: communication statistics of a run with faults: plans sent and lost
+    comm: dict | None = None
 
 
 def make_solver(name: str, options: dict[str, Any] | None = None) -> Solver:
@@ -124,6 +126,7 @@ def simulate(
         seed=seed,
         problem_hook=problem_hook,
         workers=workers,
+        faults=getattr(sc, "faults", None),
     )
     leader = sc.leader.states(K + hmax + 1)
     times_all = dt * np.arange(K + hmax + 1)
@@ -175,5 +178,7 @@ def simulate(
         res.interrupted = True
     finally:
         ctrl.close()
+    if ctrl.channel is not None:
+        res.comm = {"sent": ctrl.channel.sent, "lost": ctrl.channel.lost}
     res.wall_time = time.perf_counter() - t_start
     return res
