@@ -107,6 +107,17 @@ class ObstacleSpec:
     z: float = 0.0
     radius: float = math.nan
     height: float = math.inf
+    #: constant velocity (m/s) of a moving obstacle; the geometry above is the one at t = 0
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def moving(self) -> bool:
+        return any(v != 0.0 for v in self.velocity)
+
+    def at(self, t: float) -> ObstacleSpec:
+        """The obstacle at time ``t`` (s)."""
+        vx, vy, vz = self.velocity
+        return dataclasses.replace(self, x=self.x + vx * t, y=self.y + vy * t, z=self.z + vz * t)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -244,6 +255,7 @@ def _scenario_info(path: Path) -> ScenarioInfo:
                 z=float(row.get("z_m", 0.0)),
                 radius=float(row.get("radius_m", math.nan)),
                 height=float(row.get("height_m", math.inf)),
+                velocity=tuple(float(v) for v in row.get("velocity_mps", (0.0, 0.0, 0.0))),
             )
         )
     limits = Limits(
@@ -493,16 +505,23 @@ def plot_top_view(result: Result) -> Any:
     fig = _figure((9.0, 7.0))
     ax = fig.add_subplot()
     obstacles = _drawable(result)
+    n = min(len(tr.t) for tr in result.uavs)
+    snaps = list(_snapshot_indices(result.uavs[0].t[:n]))
     for o in obstacles:
         ax.add_patch(Circle((o.x, o.y), o.radius, alpha=0.5, **_obstacle_style(o)[1]))
-        _label(ax, o.x, o.y, o.name, va="center")
+        _label(ax, o.x, o.y, o.name + (" (t = 0)" if o.moving else ""), va="center")
+        if o.moving:  # where it is at every formation snapshot (issue 7: moving obstacles)
+            for k in snaps[1:]:
+                t = float(result.uavs[0].t[k])
+                m = o.at(t)
+                ax.add_patch(Circle((m.x, m.y), o.radius, alpha=0.15, **_obstacle_style(o)[1]))
+                _label(ax, m.x, m.y, f"{t:g} s", va="center")
     lead = result.leader
     ax.plot(lead["x"], lead["y"], label="virtual leader", **LEADER_STYLE)
     for i, track in enumerate(result.uavs):
         ax.plot(track["x"], track["y"], color=uav_colour(i), lw=1.4, label=track.name)
         ax.plot(track["x"][0], track["y"][0], "o", color=uav_colour(i), ms=4)
-    n = min(len(tr.t) for tr in result.uavs)
-    for k in _snapshot_indices(result.uavs[0].t[:n]):
+    for k in snaps:
         xs = [tr["x"][k] for tr in result.uavs]
         ys = [tr["y"][k] for tr in result.uavs]
         ax.plot(xs + xs[:1], ys + ys[:1], "k--", lw=0.8)
