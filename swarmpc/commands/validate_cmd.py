@@ -1,0 +1,242 @@
+"""``swarmpc validate``: the same-instance and closed-loop solver comparisons (issue 5).
+
+1. Record the MPC instances of the scenario's closed loop driven by ``apcmpio`` (every
+   ``--every``-th step), and re-solve each with every solver of ``--solvers`` and the
+   multi-start IPOPT reference (:mod:`swarmpc.validation.same_instance`).
+2. Drive the closed loop with every solver and seeds 0 .. ``--seeds`` - 1
+   (:mod:`swarmpc.validation.closed_loop`).
+3. Write the report directory (:mod:`swarmpc.validation.report`) and print a short table.
+
+The tasks run on the executor of :func:`swarmpc.validation.executors.make_executor`
+(``--workers``, ``--scheduler``). Errors a user can cause raise
+:class:`~swarmpc.framework.errors.ConfigurationError` / ``PluginError`` (exit 2, one line).
+"""
+
+from __future__ import annotations
+
+import math
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from swarmpc.framework.errors import ConfigurationError, PluginError
+
+#: number of progress reports of the same-instance part
+PROGRESS_CHUNKS = 10
+
+
+class _Progress:
+    """Progress lines on stderr (nothing with ``--quiet``)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.t0 = time.perf_counter()
+
+    def __call__(self, message: str) -> None:
+        if not self.quiet:
+            el = time.perf_counter() - self.t0
+            print(f"swarmpc validate [{el:7.1f} s] {message}", file=sys.stderr, flush=True)
+
+
+def _positive(value: Any, option: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigurationError(f"must be an integer >= 1, got {value!r}", option)
+    return value
+
+
+def solver_names(text: str) -> list[str]:
+    """The ``--solvers`` list, checked against the solver registry (order kept, duplicates
+    dropped).
+
+    Raises
+    ------
+    ConfigurationError
+        Empty list.
+    PluginError
+        An unknown or broken solver (the message lists the known solvers).
+    """
+    from swarmpc.framework.registry import solvers
+
+    names = list(dict.fromkeys(s.strip() for s in str(text).split(",") if s.strip()))
+    if not names:
+        raise ConfigurationError(
+            f"must name at least one solver; known: {', '.join(solvers.names())}", "--solvers"
+        )
+    for name in names:
+        try:
+            solvers.get(name)
+        except PluginError as exc:
+            raise PluginError(f"--solvers: {exc}") from None
+    return names
+
+
+def command_line(args: Any, out: Path) -> str:
+    """The canonical command line of ``args`` (quoted in report.md)."""
+    parts = ["swarmpc", "validate"]
+    if args.scenario:
+        parts.append(str(args.scenario))
+    parts += ["--solvers", args.solvers, "--seeds", str(args.seeds), "--every", str(args.every)]
+    if args.workers is not None:
+        parts += ["--workers", str(args.workers)]
+    if args.scheduler is not None:
+        parts += ["--scheduler", args.scheduler]
+    for s in args.set:
+        parts += ["--set", s]
+    parts += [
+        f
+        for f, on in (
+            ("--skip-closed-loop", args.skip_closed_loop),
+            ("--skip-instances", args.skip_instances),
+        )
+        if on
+    ]
+    parts += ["--out", str(out)]
+    return shlex.join(parts)
+
+
+def _out_dir(args: Any, scenario_name: str) -> Path:
+    out = Path(args.out) if args.out else Path("validation") / scenario_name
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigurationError(f"cannot create {out}: {exc.strerror or exc}", "--out") from None
+    return out
+
+
+def _same_instances(
+    insts: Sequence[Any], names: Sequence[str], executor: Any, prime: bool, say: _Progress
+) -> list[dict[str, Any]]:
+    """:func:`~swarmpc.validation.same_instance.compare` in chunks (for progress).
+
+    The rows do not depend on the chunking (every task is seeded by its instance index).
+    ``prime``: solve the first instance in this process before the pool starts, so that forked
+    workers inherit every solver's compiled kernels.
+    """
+    from swarmpc.validation.same_instance import compare
+
+    rows: list[dict[str, Any]] = []
+    start = 0
+    if prime and insts:
+        rows += compare(insts[:1], names)
+        start = 1
+    size = max(1, math.ceil(len(insts) / PROGRESS_CHUNKS))
+    for i in range(start, len(insts), size):
+        rows += compare(insts[i : i + size], names, executor=executor, chunksize=1)
+        say(f"same instances: {min(i + size, len(insts))}/{len(insts)} re-solved")
+    return rows
+
+
+def _print_tables(doc: dict[str, Any], names: Sequence[str], path: Path) -> None:
+    print(f"validation report: {path / 'report.md'}")
+    if doc.get("instances"):
+        print(f"same instances ({doc['instances']}): gap in %, time in ms")
+        print(
+            f"  {'solver':<16}{'median':>10}{'p95':>10}{'max':>10}{'infeas.':>9}"
+            f"{'hard viol.':>11}{'time med.':>11}"
+        )
+        for n in [*names, "reference"]:
+            e = doc.get(n)
+            if e is None:
+                continue
+            print(
+                f"  {n:<16}{100 * e['gap_median']:>10.3g}{100 * e['gap_p95']:>10.3g}"
+                f"{100 * e['gap_max']:>10.3g}{e['infeasible_instances']:>9d}"
+                f"{e['hard_violations']:>11d}{e['time_median_ms']:>11.3g}"
+            )
+    closed = doc["closed_loop"]["solvers"]
+    if closed:
+        print(f"closed loop (seeds {len(doc['closed_loop']['seeds'])}): mean ± std")
+        print(
+            f"  {'solver':<16}{'total objective':>24}{'solve ms':>10}{'form. err. m':>14}"
+            f"{'min sep. m':>12}{'min clear. m':>14}"
+        )
+        for n, c in closed.items():
+            tot = c["total_objective"]
+            print(
+                f"  {n:<16}{tot['mean']:>14.6g} ± {tot['std']:<7.3g}"
+                f"{c['solve_time_mean_ms']['mean']:>10.3g}"
+                f"{c['formation_error_xy_mean_m']['mean']:>14.3g}"
+                f"{c['min_separation_m']['min']:>12.3g}{c['min_clearance_m']['min']:>14.3g}"
+            )
+
+
+def cmd_validate(args: Any) -> int:
+    """Run the comparisons and write the report directory; exit code 0."""
+    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.validation.closed_loop import run_closed_loop, summarise_run
+    from swarmpc.validation.executors import (
+        check_workers,
+        describe,
+        inherits_parent_state,
+        make_executor,
+    )
+    from swarmpc.validation.instances import record_instances
+    from swarmpc.validation.report import write_report
+
+    if args.faults:
+        raise ConfigurationError("not available in this version", "--faults")
+    n_seeds = _positive(args.seeds, "--seeds")
+    every = _positive(args.every, "--every")
+    check_workers(args.workers)
+    if args.skip_closed_loop and args.skip_instances:
+        raise ConfigurationError(
+            "with --skip-closed-loop there is nothing left to do", "--skip-instances"
+        )
+    names = solver_names(args.solvers)
+    sc = load_scenario(args.scenario, args.set)
+    out = _out_dir(args, sc.name)
+    say = _Progress(args.quiet)
+    where = describe(args.workers, args.scheduler)
+    t0 = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    runs: list[Any] = []
+    with make_executor(args.workers, args.scheduler) as ex:
+        known = {}
+        if not args.skip_instances:
+            say(
+                f"recording the MPC instances of {sc.name} ({sc.n_steps} steps, apcmpio, "
+                f"steps k = 0, {every}, {2 * every}, ...)"
+            )
+            insts, rec = record_instances(sc, solver_name="apcmpio", every=every)
+            if "apcmpio" in names and 0 <= rec.seed < n_seeds:
+                known[("apcmpio", rec.seed)] = summarise_run(rec)  # the same run, not redone
+            say(
+                f"{len(insts)} instances; re-solving with {', '.join(names)} and the "
+                f"multi-start IPOPT reference ({where})"
+            )
+            rows = _same_instances(insts, names, ex, inherits_parent_state(ex), say)
+        if not args.skip_closed_loop:
+            total = len(names) * n_seeds
+            done = [len(known)]
+
+            def tick(run: Any) -> None:
+                done[0] += 1
+                say(
+                    f"closed loop {done[0]}/{total}: {run.solver} seed {run.seed}, total "
+                    f"objective {run.metrics['total_objective']:.6g}"
+                )
+
+            say(f"closed loops: {len(names)} solver(s) x {n_seeds} seed(s) ({where})")
+            runs = run_closed_loop(
+                sc, names, range(n_seeds), executor=ex, known=known, on_done=tick
+            )
+    meta = {
+        "every": every,
+        "executor": where,
+        "wall_time_s": time.perf_counter() - t0,
+        "solvers": names,
+    }
+    doc = write_report(
+        out,
+        scenario_name=sc.name,
+        rows=rows,
+        runs=runs,
+        seeds=list(range(n_seeds)),
+        command=command_line(args, out),
+        meta=meta,
+    )
+    _print_tables(doc, names, out)
+    return 0
