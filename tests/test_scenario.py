@@ -421,7 +421,7 @@ def test_missing_file_and_unknown_shipped_name(tmp_path):
         load_scenario("papr")
     assert "no shipped scenario named 'papr'" in str(info.value)
     assert "did you mean 'paper'" in str(info.value)
-    assert "allowed: paper" in str(info.value)
+    assert "allowed: crossing, paper" in str(info.value)
 
 
 # --------------------------------------------------------------------------- overrides

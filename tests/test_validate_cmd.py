@@ -241,7 +241,8 @@ def test_unknown_solver_is_one_line_naming_the_known_solvers(tmp_path, capsys):
         (["--every", "0"], "--every: must be an integer >= 1, got 0"),
         (["--workers", "0"], "--workers: must be an integer >= 1, got 0"),
         (["--skip-closed-loop", "--skip-instances"], "--skip-instances"),
-        (["--faults"], "--faults: not available"),
+        (["--faults", "--losses", "0,x"], "--losses: must be comma-separated float values"),
+        (["--faults", "--losses", "1.5"], "--losses: must be in [0, 1], got 1.5"),
         (["--set", "scenario.duration_s=-1"], "scenario.duration_s"),
     ],
 )
@@ -294,3 +295,36 @@ def test_pairwise_wins_counts_lower_costs_beyond_the_margin():
         "feasible_only_other": 1,
     }
     assert pairwise_wins(rows, "h", "nobody") is None
+
+
+def test_fault_sweep_writes_a_table_and_a_figure(tmp_path, capsys):
+    out = tmp_path / "faults"
+    code = main(
+        [
+            "validate",
+            "--faults",
+            "--losses",
+            "0,1",
+            "--delays",
+            "0,2",
+            "--set",
+            "scenario.duration_s=3",
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    rows = list(csv.DictReader((out / "faults.csv").open()))
+    assert [(r["packet_loss"], r["delay_steps"]) for r in rows] == [
+        ("0.0", "0"),
+        ("0.0", "2"),
+        ("1.0", "0"),
+        ("1.0", "2"),
+    ]
+    assert (out / "faults.png").stat().st_size > 0
+    assert "Communication-fault sweep" in (out / "faults.md").read_text()
+    by = {(r["packet_loss"], r["delay_steps"]): r for r in rows}
+    # perfect links lose nothing; with loss 1 every plan is lost
+    assert by[("0.0", "0")]["plans_lost"] == "0"
+    assert by[("1.0", "0")]["plans_lost"] == by[("1.0", "0")]["plans_sent"] != "0"

@@ -163,6 +163,56 @@ def _print_tables(doc: dict[str, Any], names: Sequence[str], path: Path) -> None
             )
 
 
+def _numbers(text: str, option: str, kind: type) -> list:
+    """Comma-separated numbers of ``option`` (ConfigurationError naming it)."""
+    try:
+        values = [kind(v) for v in str(text).split(",") if v.strip()]
+    except ValueError:
+        raise ConfigurationError(
+            f"must be comma-separated {kind.__name__} values, got {text!r}", option
+        ) from None
+    if not values:
+        raise ConfigurationError("needs at least one value", option)
+    return values
+
+
+def _fault_sweep(args: Any) -> int:
+    """``--faults``: the communication-fault sweep (swarmpc.validation.sweeps)."""
+    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.validation.executors import check_workers, make_executor
+    from swarmpc.validation.sweeps import fault_sweep, write_fault_report
+
+    check_workers(args.workers)
+    sc = load_scenario(args.scenario, args.set)
+    out = _out_dir(args, sc.name)
+    say = _Progress(args.quiet)
+    losses = _numbers(args.losses, "--losses", float)
+    delays = _numbers(args.delays, "--delays", int)
+    if any(not 0.0 <= p <= 1.0 for p in losses):
+        raise ConfigurationError(f"must be in [0, 1], got {args.losses}", "--losses")
+    if any(d < 0 for d in delays):
+        raise ConfigurationError(f"must be >= 0, got {args.delays}", "--delays")
+    say(f"fault sweep on {sc.name}: packet loss {losses} x delay {delays} steps")
+    with make_executor(args.workers, args.scheduler) as ex:
+        rows = fault_sweep(
+            sc,
+            losses=losses,
+            delays=delays,
+            executor=ex,
+            seed=sc.faults.seed,
+            noise=sc.faults.position_noise_m,
+        )
+    path = write_fault_report(rows, out, command_line(args, out), sc.mpc.protection_radius)
+    for r in rows:
+        print(
+            f"loss {r['packet_loss']:.1f} delay {r['delay_steps']}: min separation "
+            f"{r['min_separation_m']:.2f} m, collisions {r['collisions']}, formation error "
+            f"{r['formation_error_mean_m']:.2f} m"
+        )
+    print(path)
+    return 0
+
+
 def cmd_validate(args: Any) -> int:
     """Run the comparisons and write the report directory; exit code 0."""
     from swarmpc.framework.scenario import load_scenario
@@ -177,7 +227,7 @@ def cmd_validate(args: Any) -> int:
     from swarmpc.validation.report import write_report
 
     if args.faults:
-        raise ConfigurationError("not available in this version", "--faults")
+        return _fault_sweep(args)
     n_seeds = _positive(args.seeds, "--seeds")
     every = _positive(args.every, "--every")
     check_workers(args.workers)

@@ -7,12 +7,35 @@ the UAV-UAV terms against the plans of the higher-priority neighbours (section 3
 19-20; lower-priority plans are ignored), problem assembly, semi-decoupled or coupled solve,
 and the documented fallback chain. No global state, no printing.
 
-Fallback chain (recorded per step in :attr:`UAVRecord.fallback`): the solver's answer when
-feasible; else the solver's own fallback (PIO family: the first feasible candidate of the
-initialisation, section 4.2 step 6); else the previous plan shifted by one step if it is
-feasible; else, among the solver's answer, the shifted plan, the hold-the-state plan and a
-braking / level-hold plan, the one of least violation (all inside the rate limits by
-construction of the admissible box).
+Fallback chain, as implemented (the name is recorded per step in :attr:`UAVRecord.fallback`,
+None when the solver's own answer is applied; the status in :attr:`UAVRecord.status`):
+
+0. Warm start: the previous plan shifted by one step with its last control held; on the first
+   step, or when the previous plan is not finite, the hold-the-state plan.
+1. Each subproblem goes to the solver plugin. A plugin that raises (any ``Exception`` except
+   :class:`ConfigurationError`, :class:`PluginError` and :class:`MissingDependencyError`,
+   which are a user's or an installation's mistake and propagate, as does
+   ``KeyboardInterrupt``), or returns controls ``U`` with a NaN or inf, or anything but a
+   :class:`SolveResult` whose ``U`` has shape (N_m, n_u), is logged (warning) and its answer
+   replaced by the warm start: status ``"error:<ExceptionName>"``, ``"non_finite_controls"``
+   or ``"invalid_result"``, fallback ``"shifted_plan"`` (the warm start, whichever of step
+   0's plans it is). The other subproblem then starts from that plan. Inside a
+   solver, its own fallbacks apply (PIO family and PSO: the first feasible candidate of the
+   initialisation, section 4.2 step 6, ``"first_feasible"``; IPOPT: a cold restart, then its
+   last iterate ``"last_iterate"`` or its warm start ``"warm_start"``).
+2. The resulting full plan when it is finite and feasible (fallback: the solver fallback that
+   produced it, if any).
+3. Else the warm start (shifted plan) when it is feasible: ``"shifted_plan"``.
+4. Else the plan of least violation among the solver's finite answer (``"least_violation"``),
+   the shifted plan (``"shifted_plan"``), the hold-the-state plan (``"hold"``) and the
+   braking / level-off plan (``"brake"``: slowest admissible speed, current yaw, the altitude
+   command that brings the vertical speed closest to zero); ties go to the earlier one.
+5. The applied control is the first row of the plan clipped into the admissible box of eq. 5
+   at x(k) (rate limits and the next state's bounds), so it is always finite and within
+   Table 5. A NaN never reaches the control, the plan or the broadcast trajectory.
+
+Status: ``"ok"``; ``"recovered:<status>"`` when a subproblem failed (the first failing status)
+but the final plan is feasible; else the first failing status, or ``"infeasible"``.
 
 Priority agreement: every node publishes a :class:`PriorityClaim` computed from its own state
 (:meth:`UAVController.priority_claim`); :func:`agree_priorities` turns the set of claims into
@@ -30,7 +53,12 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.errors import (
+    ConfigurationError,
+    MissingDependencyError,
+    PluginError,
+    SolverError,
+)
 from swarmpc.framework.priority import horizon_for, priority_order, threat_level
 from swarmpc.framework.problem import Evaluation, MPCProblem
 from swarmpc.framework.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
@@ -62,9 +90,11 @@ class UAVRecord:
         Shared-definition figures of ``plan``.
     status
         ``"ok"``; ``"recovered:<status>"`` when a subproblem's solver failed but the final
-        plan is feasible; else the failing solver status (or ``"infeasible"``).
+        plan is feasible; else the failing solver status (or ``"infeasible"``). A plugin that
+        raised gives ``"error:<ExceptionName>"``, one that returned NaN / inf controls
+        ``"non_finite_controls"`` (module docstring).
     fallback
-        None, or which fallback of the chain produced ``plan``.
+        None, or which fallback of the chain (module docstring) produced ``plan``.
     solve_time
         Wall time of the solves of this UAV at this step (s).
     results
@@ -494,9 +524,11 @@ class UAVController:
         return self._decision[1], self._decision[2]
 
     def _warm_start(self, x0: np.ndarray) -> np.ndarray:
+        """The previous plan shifted by one step (last control held); the hold-the-state plan
+        when there is none or it is not a finite (N_m, n_u) array."""
         nm = self.settings.control_horizon
         prev = self._prev_plan
-        if prev is None or prev.shape[0] != nm:
+        if prev is None or prev.shape != (nm, self.model.n_u) or not np.all(np.isfinite(prev)):
             return np.tile(self.model.hold_control(x0), (nm, 1))
         return np.vstack([prev[1:], prev[-1:]])  # shifted by one step, last control held
 
@@ -523,17 +555,17 @@ class UAVController:
             # then z with the new xy commands (section 4.2, semi-decoupled model)
             pxy = self._problem(base, free=(0, 1), ufix=warm, tag=(i, "xy"))
             self._record(pxy, k, warm)
-            rxy = self.solver.solve(pxy, warm, rng)
+            rxy = self._call_solver(pxy, warm, rng, k)
             results.append(rxy)
             pz = self._problem(base, free=(2,), ufix=rxy.U, tag=(i, "z"))
             self._record(pz, k, rxy.U)
-            rz = self.solver.solve(pz, rxy.U, rng)
+            rz = self._call_solver(pz, rxy.U, rng, k)
             results.append(rz)
             plan = rz.U
         else:
             pc = self._problem(base, free=tuple(range(self.model.n_u)), ufix=warm, tag=(i, "xyz"))
             self._record(pc, k, warm)
-            rc = self.solver.solve(pc, warm, rng)
+            rc = self._call_solver(pc, warm, rng, k)
             results.append(rc)
             plan = rc.U
         solve_time = time.perf_counter() - t0
@@ -550,6 +582,11 @@ class UAVController:
         # the next state's bounds): an infeasible plan never breaks Table 5 when applied
         lo, hi = self.model.admissible_box(x0, self.dt)
         control = np.clip(plan[0], lo, hi)
+        if not np.all(np.isfinite(control)):  # only a non-finite box could do this
+            raise SolverError(
+                f"k={k} uav={i}: no finite control inside the admissible box of eq. 5 "
+                f"(box [{lo}, {hi}], plan row {plan[0]})"
+            )
         active = [(o.name, a.mode) for o, a in zip(self.obstacles, acts, strict=True) if a.detected]
         return UAVRecord(
             control=control,
@@ -572,6 +609,71 @@ class UAVController:
             meta = {"k": k, "uav": self.uav_id, "part": problem.tag[1], "warm_start": warm.copy()}
             self.problem_hook(problem, meta)
 
+    def _call_solver(
+        self, problem: MPCProblem, warm: np.ndarray, rng: np.random.Generator, k: int
+    ) -> SolveResult:
+        """The plugin's result for one subproblem (step 1 of the chain, module docstring).
+
+        An exception from the plugin, or a result without finite controls of shape
+        (N_m, n_u), is logged and becomes a failed result holding ``warm`` (fallback
+        ``"shifted_plan"``). Configuration, plugin and missing-dependency errors propagate.
+        """
+        part = problem.tag[1]
+        try:
+            res = self.solver.solve(problem, warm, rng)
+        except (ConfigurationError, PluginError, MissingDependencyError):
+            raise
+        except Exception as exc:  # a failing plugin must not stop the swarm
+            log.warning(
+                "k=%d uav=%d %s: solver %s raised %s: %s; using the shifted plan",
+                k,
+                self.uav_id,
+                part,
+                getattr(self.solver, "name", type(self.solver).__name__),
+                type(exc).__name__,
+                " ".join(str(exc).splitlines()),
+            )
+            return self._failed_result(problem, warm, f"error:{type(exc).__name__}", str(exc))
+        shape = (problem.control_horizon, problem.n_u)
+        try:
+            U = np.asarray(getattr(res, "U", None), dtype=float)
+        except (TypeError, ValueError):
+            U = None
+        if not isinstance(res, SolveResult) or U is None or U.shape != shape:
+            status, what = "invalid_result", f"not a SolveResult with U of shape {shape}"
+        elif not np.all(np.isfinite(U)):
+            status, what = "non_finite_controls", "controls with NaN or inf"
+        else:
+            return res
+        log.warning(
+            "k=%d uav=%d %s: solver returned %s; using the shifted plan", k, self.uav_id, part, what
+        )
+        return self._failed_result(problem, warm, status, f"solver returned {what}")
+
+    @staticmethod
+    def _failed_result(
+        problem: MPCProblem, warm: np.ndarray, status: str, message: str
+    ) -> SolveResult:
+        """A failed subproblem result that holds the warm start (the shifted plan)."""
+        ev = problem.evaluate(warm)
+        return SolveResult(
+            x=problem.free_part(warm),
+            U=np.array(warm, dtype=float),
+            fun=ev.cost,
+            fun_xy=ev.cost_xy,
+            fun_z=ev.cost_z,
+            violation=ev.violation,
+            feasible=ev.feasible,
+            success=False,
+            status=status,
+            message=" ".join(message.splitlines()),
+            nit=0,
+            nfev=0,
+            wall_time=0.0,
+            fallback="shifted_plan",
+            trajectory=ev.trajectory,
+        )
+
     def _fallback(
         self,
         problem: MPCProblem,
@@ -580,11 +682,14 @@ class UAVController:
         x0: np.ndarray,
         results: list[SolveResult],
     ) -> tuple[np.ndarray, Evaluation, str | None]:
+        """Steps 2-4 of the chain (module docstring): (plan, its evaluation, fallback name)."""
         fb = next((r.fallback for r in results if r.fallback), None)
         if np.all(np.isfinite(plan)):
             ev = problem.evaluate(plan)
             if ev.feasible:
-                return plan, ev, fb
+                # a subproblem's "least_violation" did not survive: the final plan is feasible
+                used = (r.fallback for r in results if r.fallback not in (None, "least_violation"))
+                return plan, ev, next(used, None)
         else:
             ev = None
         ev_w = problem.evaluate(warm)
@@ -608,15 +713,41 @@ class UAVController:
         return U, e, name
 
     def _brake_plan(self, problem: MPCProblem, x0: np.ndarray) -> np.ndarray:
-        """Slowest admissible speed, current yaw, level hold: the last resort (decoded inside
-        the admissible box, so within the rate limits)."""
-        z = np.full(problem.n_free, 0.5)
-        nf = len(problem.free)
-        for sidx in range(problem.control_horizon):
-            for f, ci in enumerate(problem.free):
-                if ci == 0:  # speed command at the bottom of its box
-                    z[sidx * nf + f] = 0.0
-        return problem.decode(z)
+        """The last resort: slowest admissible speed, current yaw, level off.
+
+        Per step of the control horizon, at the predicted state: the speed command (control
+        0) at the bottom of the admissible box of eq. 5, the other commands those of
+        :meth:`MotionModel.hold_control`, except the altitude command (control 2), which is
+        the one of the box that brings the vertical motion of the following sample closest
+        to zero (the model's vertical response is affine in it: eq. 3). Every command lies in
+        the box, so the plan is within the rate limits.
+        """
+        m, dt = self.model, self.dt
+        U = np.zeros((problem.control_horizon, m.n_u))
+        x = np.asarray(x0, dtype=float)
+        for s in range(len(U)):
+            lo, hi = m.admissible_box(x, dt)
+            u = np.clip(m.hold_control(x), lo, hi)
+            u[0] = lo[0]
+            if m.n_u > 2:
+                u[2] = self._level_command(x, u, lo[2], hi[2])
+            U[s] = u
+            x = m.step_batch(x, u, dt)
+        return U
+
+    def _level_command(self, x: np.ndarray, u: np.ndarray, lo: float, hi: float) -> float:
+        """Altitude command in [lo, hi] whose next-but-one sample moves the least vertically
+        (the root of the affine vertical displacement, clipped to the box)."""
+        m, dt, iz = self.model, self.dt, self.model.position_indices[2]
+
+        def climb(zc: float) -> float:
+            x1 = m.step_batch(x, np.array([*u[:2], zc, *u[3:]]), dt)
+            return float(m.step_batch(x1, m.hold_control(x1), dt)[iz] - x1[iz])
+
+        d_lo, d_hi = climb(lo), climb(hi)
+        if not (np.isfinite(d_lo) and np.isfinite(d_hi)) or d_lo == d_hi:
+            return float(u[2])  # no vertical authority: keep the hold command
+        return float(lo + np.clip(d_lo / (d_lo - d_hi), 0.0, 1.0) * (hi - lo))
 
     def _assemble(self, x0, p0, ref, horizon, acts, plans, warm, t) -> dict:
         """Everything of the problem that does not depend on which controls are free."""

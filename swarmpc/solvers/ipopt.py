@@ -11,6 +11,7 @@ subproblem.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import threading
 import time
@@ -21,6 +22,8 @@ import numpy as np
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.problem import deb_better
 from swarmpc.framework.protocols import Solver, SolveResult
+
+log = logging.getLogger(__name__)
 
 #: IPOPT return statuses that count as converged
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -48,6 +51,15 @@ class IpoptSolver(Solver):
         more from the hold-the-state plan without multipliers (documented fallback: on the
         paper run some warm-started "Infeasible_Problem_Detected" statuses were local failures
         that the cold start resolves).
+
+    Notes
+    -----
+    The answer is the best by Deb's rules of: the warm-started solution, the cold restart's
+    and the warm start itself. Its ``fallback`` is None for a converged solution (warm or
+    cold), ``"last_iterate"`` for the final point of a solve that did not converge (e.g.
+    ``Maximum_Iterations_Exceeded``, ``Maximum_WallTime_Exceeded``), ``"warm_start"`` for the
+    warm start, and ``"least_violation"`` when none is feasible; ``status`` is IPOPT's return
+    status (of the cold restart when only that converged).
     """
 
     name: ClassVar[str] = "ipopt"
@@ -115,15 +127,17 @@ class IpoptSolver(Solver):
         mults = self._state.setdefault("multipliers", {})
         warm_mults = mults.get(mkey) if self.warm_start_multipliers else None
         status, nit, x, lam = self._run(solver, problem.free_part(guess), p, warm_mults)
-        candidates = []
+        candidates = []  # (U, fallback tag): an unconverged point is a fallback
         if np.all(np.isfinite(x)):
-            candidates.append((problem.full_controls(x), None))
+            tag = None if status in SUCCESS_STATUSES else "last_iterate"
+            candidates.append((problem.full_controls(x), tag))
         first_feasible = bool(candidates) and problem.evaluate(candidates[0][0]).feasible
         if self.retry_cold and not first_feasible:
             status2, nit2, x2, lam2 = self._run(solver, problem.free_part(problem.hold_plan()), p)
             nit += nit2
             if np.all(np.isfinite(x2)):
-                candidates.append((problem.full_controls(x2), "cold_restart"))
+                tag = "cold_restart" if status2 in SUCCESS_STATUSES else "last_iterate"
+                candidates.append((problem.full_controls(x2), tag))
             if status2 in SUCCESS_STATUSES:
                 status, lam = status2, lam2
         if lam is not None and self.warm_start_multipliers:
@@ -166,7 +180,8 @@ class IpoptSolver(Solver):
             try:
                 sol = solver(**args)
             except RuntimeError as exc:  # CasADi raises on evaluation errors
-                return f"error: {exc}".splitlines()[0], 0, np.full(x0.shape, np.nan), None
+                log.debug("nlpsol raised: %s", " ".join(str(exc).splitlines()))
+                return f"error:{type(exc).__name__}", 0, np.full(x0.shape, np.nan), None
             stats = solver.stats()
         lam = (np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel())
         return (

@@ -7,6 +7,8 @@ in m/s and a yaw in rad). Each candidate is decoded to controls and evaluated by
 compiled kernel (:func:`swarmpc.framework.kernel.member_eval`); the incumbent is chosen by
 Deb's feasibility rules (feasible beats infeasible; among feasible the lower cost; among
 infeasible the lower violation), which is the paper's "global best" with its step 6 check.
+The result's status is ``"feasible"`` or ``"no_feasible_candidate"`` (the least violation is
+then returned, fallback ``"least_violation"``).
 """
 
 from __future__ import annotations
@@ -126,7 +128,7 @@ class PopulationSolver(Solver):
             violation=ev.violation,
             feasible=ev.feasible,
             success=ev.feasible,
-            status=0 if ev.feasible else 1,
+            status="feasible" if ev.feasible else "no_feasible_candidate",
             message=msg,
             nit=int(nit),
             nfev=int(nfev),
