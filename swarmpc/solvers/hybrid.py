@@ -34,6 +34,10 @@ class APCMPIOThenIpopt(Solver):
     """
 
     name: ClassVar[str] = "apcmpio+ipopt"
+    #: like IPOPT alone: the polished xy subproblem with a fixed altitude plan hugs the
+    #: clearance and separation rows (measured in closed loop: separation down to 3.33 m
+    #: semi-decoupled); coupled, the polish sees all three controls
+    preferred_decoupling: ClassVar[str] = "coupled"
     apcmpio: dict = dataclasses.field(default_factory=dict)
     ipopt: dict = dataclasses.field(default_factory=dict)
     _stages: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
