@@ -3,7 +3,7 @@
 1. ``paper``: the shipped paper scenario (6 UAVs, 100 s, 200 steps) with ``--solver``
    (default ``apcmpio``, Table 8 budget), after a warm-up run that pays the one-time costs
    (numba compilation, solver construction), reported apart as ``one_time_s``.
-2. ``scaling``: generated scenarios (``swarmpc scenario generate``, seed 1, ``M = N / 5``
+2. ``scaling``: generated scenarios (``swarmpc scenario generate``, seed 1, ``M = min(N / 10, 20)``
    obstacles) for N = 6, 12, 25, 50, 100, 200: the wall time of each of the first
    ``--steps`` closed-loop steps (median and spread), and per UAV.
 
@@ -53,7 +53,8 @@ def _scaling(n: int, steps: int, solver: str) -> dict:
     from swarmpc.framework.scenario import scenario_from_dict
     from swarmpc.framework.simulator import simulate
 
-    sc = scenario_from_dict(generate_scenario(n, max(n // 5, 0), seed=1))
+    # M = N / 10 obstacles, at most 20 (the generator's gap rule limits the density)
+    sc = scenario_from_dict(generate_scenario(n, min(n // 10, 20), seed=1))
     stamps: list[float] = []
 
     def on_step(k: int, _res) -> None:
