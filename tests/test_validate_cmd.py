@@ -323,7 +323,8 @@ def test_fault_sweep_writes_a_table_and_a_figure(tmp_path, capsys):
         ("1.0", "2"),
     ]
     assert (out / "faults.png").stat().st_size > 0
-    assert "Communication-fault sweep" in (out / "faults.md").read_text()
+    md = (out / "faults.md").read_text()
+    assert "Communication-fault sweep" in md and "--faults --losses 0,1 --delays 0,2" in md
     by = {(r["packet_loss"], r["delay_steps"]): r for r in rows}
     # perfect links lose nothing; with loss 1 every plan is lost
     assert by[("0.0", "0")]["plans_lost"] == "0"

@@ -78,7 +78,11 @@ def command_line(args: Any, out: Path) -> str:
     parts = ["swarmpc", "validate"]
     if args.scenario:
         parts.append(str(args.scenario))
-    parts += ["--solvers", args.solvers, "--seeds", str(args.seeds), "--every", str(args.every)]
+    if args.faults:
+        parts += ["--faults", "--losses", args.losses, "--delays", args.delays]
+    else:
+        parts += ["--solvers", args.solvers, "--seeds", str(args.seeds)]
+        parts += ["--every", str(args.every)]
     if args.workers is not None:
         parts += ["--workers", str(args.workers)]
     if args.scheduler is not None:
