@@ -18,9 +18,6 @@ import importlib.metadata
 import importlib.util
 import json
 import math
-import os
-import re
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -28,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plugin_install import env_with, imported_from, install
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.settings import MPCSettings
@@ -155,55 +153,17 @@ RUN_MPC = textwrap.dedent(
 # --- installation ---------------------------------------------------------------------------
 
 
-def _builds_wheels_without_isolation() -> bool:
-    """This interpreter's setuptools can build a wheel without pip's isolated environment
-    (read from the installed metadata: importing setuptools here would patch distutils)."""
-    try:
-        version = importlib.metadata.version("setuptools")
-    except importlib.metadata.PackageNotFoundError:
-        return False
-    if importlib.util.find_spec("wheel") is not None:
-        return True
-    major, minor = (int(p) for p in re.findall(r"\d+", version)[:2])
-    return (major, minor) >= (70, 1)  # bdist_wheel moved into setuptools in 70.1
-
-
 @pytest.fixture(scope="module")
 def site(tmp_path_factory) -> Path:
     """The plugin installed with pip into a fresh target directory."""
-    root = tmp_path_factory.mktemp("box_plugin")
-    src = root / "src"
-    shutil.copytree(
-        PLUGIN_DIR, src, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__")
-    )
-    cmd = [sys.executable, "-m", "pip", "install", "--no-deps", "--target", str(root / "site")]
-    if _builds_wheels_without_isolation():
-        cmd.append("--no-build-isolation")
-    proc = subprocess.run(
-        [*cmd, str(src)], capture_output=True, text=True, cwd=root, timeout=600, check=False
-    )
-    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}"
-    return root / "site"
-
-
-def _env(site: Path | None) -> dict[str, str]:
-    env = dict(os.environ)
-    if site is not None:
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(site), env.get("PYTHONPATH")) if p)
-    return env
+    return install(PLUGIN_DIR, tmp_path_factory.mktemp("box_plugin"))
 
 
 @pytest.fixture(scope="module")
 def box_module(site):
     """``swarmpc_box`` imported from the installed copy (the site is on sys.path meanwhile)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.syspath_prepend(str(site))
-        import swarmpc_box
-
-        assert Path(swarmpc_box.__file__).is_relative_to(site)
-        yield swarmpc_box
-    for name in [m for m in sys.modules if m == "swarmpc_box" or m.startswith("swarmpc_box.")]:
-        del sys.modules[name]
+    with imported_from(site, "swarmpc_box") as module:
+        yield module
 
 
 @pytest.fixture(scope="module")
@@ -214,7 +174,7 @@ def mpc_run(site, tmp_path_factory) -> dict:
         [sys.executable, "-c", RUN_MPC, json.dumps(cfg)],
         capture_output=True,
         text=True,
-        env=_env(site),
+        env=env_with(site),
         cwd=tmp_path_factory.mktemp("run"),
         timeout=900,
         check=False,
@@ -285,13 +245,13 @@ def test_ipopt_is_at_least_as_good_as_apcmpio_on_the_same_instances(mpc_run):
 def test_city_scenario_checks_only_with_the_plugin_installed(site):
     city = str(PLUGIN_DIR / "city.toml")
     cmd = [sys.executable, "-m", "swarmpc", "check", city]
-    ok = subprocess.run(cmd, capture_output=True, text=True, env=_env(site), check=False)
+    ok = subprocess.run(cmd, capture_output=True, text=True, env=env_with(site), check=False)
     assert ok.returncode == 0, ok.stderr
     assert "obstacles  3 (3 box)" in ok.stdout
     try:
         importlib.metadata.distribution("swarmpc-box-obstacle")
     except importlib.metadata.PackageNotFoundError:
-        bare = subprocess.run(cmd, capture_output=True, text=True, env=_env(None), check=False)
+        bare = subprocess.run(cmd, capture_output=True, text=True, env=env_with(None), check=False)
         assert bare.returncode == 2
         assert "obstacles[0].kind: unknown obstacle kind 'box'" in bare.stderr
 

@@ -16,9 +16,6 @@ import importlib.metadata
 import importlib.util
 import json
 import math
-import os
-import re
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -26,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plugin_install import env_with, imported_from, install
 
 from swarmpc.framework.errors import ConfigurationError
 
@@ -80,42 +78,16 @@ RUN = textwrap.dedent(
 )
 
 
-def _builds_wheels_without_isolation() -> bool:
-    """setuptools >= 70.1, or setuptools with ``wheel``, builds without pip's isolated env."""
-    try:
-        version = importlib.metadata.version("setuptools")
-    except importlib.metadata.PackageNotFoundError:
-        return False
-    if importlib.util.find_spec("wheel") is not None:
-        return True
-    return tuple(int(p) for p in re.findall(r"\d+", version)[:2]) >= (70, 1)
-
-
 @pytest.fixture(scope="module")
 def site(tmp_path_factory) -> Path:
     """The plugin installed with pip into a fresh target directory."""
-    root = tmp_path_factory.mktemp("scipy_de_plugin")
-    src = root / "src"
-    shutil.copytree(
-        PLUGIN_DIR,
-        src,
-        ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__", ".ruff_cache"),
-    )
-    cmd = [sys.executable, "-m", "pip", "install", "--no-deps", "--target", str(root / "site")]
-    if _builds_wheels_without_isolation():
-        cmd.append("--no-build-isolation")
-    proc = subprocess.run(
-        [*cmd, str(src)], capture_output=True, text=True, cwd=root, timeout=600, check=False
-    )
-    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}"
-    return root / "site"
+    return install(PLUGIN_DIR, tmp_path_factory.mktemp("scipy_de_plugin"))
 
 
 @pytest.fixture(scope="module")
 def run(site, tmp_path_factory) -> dict:
     """The JSON printed by :data:`RUN` in a fresh interpreter that sees the plugin."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(site), env.get("PYTHONPATH")) if p)
+    env = env_with(site)
     proc = subprocess.run(
         [sys.executable, "-c", RUN],
         capture_output=True,
@@ -132,14 +104,8 @@ def run(site, tmp_path_factory) -> dict:
 @pytest.fixture(scope="module")
 def de_module(site):
     """``swarmpc_de`` imported from the installed copy (the site is on sys.path meanwhile)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.syspath_prepend(str(site))
-        import swarmpc_de
-
-        assert Path(swarmpc_de.__file__).is_relative_to(site)
-        yield swarmpc_de
-    for name in [m for m in sys.modules if m == "swarmpc_de" or m.startswith("swarmpc_de.")]:
-        del sys.modules[name]
+    with imported_from(site, "swarmpc_de") as module:
+        yield module
 
 
 # --- discovery, contract, seeding (subprocess) -----------------------------------------------
