@@ -12,8 +12,9 @@ Safety sweep (``python -m swarmpc.validation.sweeps safety``)
     obstacles, ``duration_s``); every obstacle keeps the generator's corridor clearance
     (>= R^p + 3 m) from the leader's path, so no field blocks the leader's corridor outright;
     a seed for which the generator cannot place the obstacles under its rules is excluded and
-    listed. Per solver and seed: collisions, separation violations and Table 5 violations;
-    a run is safe when all three are zero. The report gives the share of safe runs per solver
+    listed (``--seeds N`` flies the first N seeds the generator accepts). Per solver and
+    seed: collisions, separation violations and Table 5 violations; a run is safe when all
+    three are zero. The report gives the share of safe runs per solver
     and lists every failing seed.
 
 Every run is an independent task on a :class:`concurrent.futures.Executor`.
@@ -134,6 +135,26 @@ def safety_task(seed: int, solver: str, n_uav: int, n_obstacles: int, duration_s
         and row["table5_violations"] == 0
     )
     return row
+
+
+def generated_seeds(
+    n_fields: int, n_uav: int, n_obstacles: int, duration_s: float
+) -> tuple[list[int], list[int]]:
+    """The first ``n_fields`` seeds (from 0) whose field the generator can place, and the
+    seeds it refused on the way (excluded, listed in the report)."""
+    from swarmpc.framework.generator import generate_scenario
+
+    kept: list[int] = []
+    refused: list[int] = []
+    seed = 0
+    while len(kept) < n_fields:
+        try:
+            generate_scenario(n_uav, n_obstacles, seed=seed, duration_s=duration_s)
+            kept.append(seed)
+        except ConfigurationError:
+            refused.append(seed)
+        seed += 1
+    return kept, refused
 
 
 def safety_sweep(
@@ -320,7 +341,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m swarmpc.validation.sweeps")
     ap.add_argument("sweep", choices=("safety",))
-    ap.add_argument("--seeds", type=int, default=200)
+    ap.add_argument("--seeds", type=int, default=200, help="number of fields flown")
     ap.add_argument("--solvers", default="apcmpio,ipopt")
     ap.add_argument("--uavs", type=int, default=6)
     ap.add_argument("--obstacles", type=int, default=6)
@@ -332,9 +353,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.seeds < 1:
             raise ConfigurationError(f"must be >= 1, got {args.seeds}", "--seeds")
         names = [s.strip() for s in args.solvers.split(",") if s.strip()]
+        seeds, refused = generated_seeds(args.seeds, args.uavs, args.obstacles, args.duration)
         with make_executor(args.workers) as ex:
             rows = safety_sweep(
-                range(args.seeds),
+                seeds,
                 names,
                 n_uav=args.uavs,
                 n_obstacles=args.obstacles,
@@ -347,6 +369,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = "python -m swarmpc.validation.sweeps " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
+    rows += [{"seed": s, "solver": "", "excluded": "generator refused"} for s in refused]
     path = write_safety_report(rows, Path(args.out), command)
     print(path)
     return 0
