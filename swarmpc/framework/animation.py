@@ -51,6 +51,7 @@ from swarmpc.framework.figures import (
     _title,
     _top,
     load_result,
+    surface_artist,
     uav_colour,
 )
 
@@ -238,11 +239,17 @@ class _Scene:
         obstacles = _drawable(self.result)
         tops = [_top(o) for o in obstacles if math.isfinite(_top(o))]
         ztop = max([float(pts[:, 2].max()) + CLIP_MARGIN, *tops])
+        # moving obstacles (velocity_mps) are redrawn where they are at every frame
+        self.moving = [o for o in obstacles if o.moving]
+        self.moving_art: list[Any] = []
+        self.ztop = ztop
         for o in obstacles:
-            _surface(ax, o, ztop)
+            if not o.moving:
+                _surface(ax, o, ztop)
         lo = pts.min(axis=0)
         hi = pts.max(axis=0)
-        for o in obstacles:
+        t_end = float(self.result.uavs[0].t[self.uav_xyz.shape[1] - 1])
+        for o in [*obstacles, *(m.at(t_end) for m in self.moving)]:
             lo[:2] = np.minimum(lo[:2], (o.x - o.radius, o.y - o.radius))
             hi[:2] = np.maximum(hi[:2], (o.x + o.radius, o.y + o.radius))
         zmin = min(0.0, float(lo[2]))
@@ -288,8 +295,19 @@ class _Scene:
             self.dots[i].set_data_3d(*now[i : i + 1].T)
             self.plans[i].set_data_3d(*self.horizons[i, k].T)
         t = float(self.result.uavs[0].t[k])
+        for art in self.moving_art:
+            art.remove()
+        self.moving_art = [surface_artist(self.ax, o.at(t), self.ztop)[0] for o in self.moving]
         _title(self.fig, self.result, f"t = {t:5.1f} s")
-        return [self.lead_trail, self.lead_dot, self.links, *self.trails, *self.dots, *self.plans]
+        return [
+            self.lead_trail,
+            self.lead_dot,
+            self.links,
+            *self.trails,
+            *self.dots,
+            *self.plans,
+            *self.moving_art,
+        ]
 
 
 def _gif_writer(fps: int) -> Any:

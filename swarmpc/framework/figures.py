@@ -584,6 +584,11 @@ def plot_section_view(result: Result) -> Any:
 
 def _surface(ax: Any, o: ObstacleSpec, ztop: float) -> float:
     """Draw an obstacle's surface on a 3-D axes; returns the height of its label."""
+    return surface_artist(ax, o, ztop)[1]
+
+
+def surface_artist(ax: Any, o: ObstacleSpec, ztop: float) -> tuple[Any, float]:
+    """Draw an obstacle's surface on a 3-D axes: (the surface artist, its label height)."""
     theta = np.linspace(0.0, 2.0 * np.pi, 36)
     if o.kind in ("hemisphere", "sphere"):
         lo = 0.0 if o.kind == "hemisphere" else -np.pi / 2
@@ -599,8 +604,10 @@ def _surface(ax: Any, o: ObstacleSpec, ztop: float) -> float:
         xs = o.x + o.radius * np.cos(th)
         ys = o.y + o.radius * np.sin(th)
     style = _obstacle_style(o)[1]
-    ax.plot_surface(xs, ys, zs, color=style["facecolor"], alpha=0.35, lw=0.3, edgecolor="grey")
-    return label_z
+    art = ax.plot_surface(
+        xs, ys, zs, color=style["facecolor"], alpha=0.35, lw=0.3, edgecolor="grey"
+    )
+    return art, label_z
 
 
 def plot_view_3d(result: Result) -> Any:
