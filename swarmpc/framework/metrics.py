@@ -31,6 +31,16 @@ def table5_violations(states: np.ndarray, model: Any, dt: float, tol: float = 1e
     return out
 
 
+def intrusion_growth(sd: np.ndarray, rp: float) -> np.ndarray:
+    """How far (m) each sample after the start is deeper in a protection zone than allowed.
+
+    The paper's start lies inside jungle area 1's protection zone (READING.md), so the
+    allowed clearance is ``min(R^p, sd(0))``: positive values mean the intrusion grew.
+    ``sd`` (..., K + 1, n_uav) signed distances over the samples; returns (..., K, n_uav).
+    """
+    return np.minimum(rp, sd[..., :1, :]) - sd[..., 1:, :]
+
+
 def formation_errors(run: Any) -> tuple[np.ndarray, np.ndarray]:
     """Horizontal and vertical slot errors (m), each (K + 1, n_uav)."""
     K = run.steps_done
@@ -132,7 +142,7 @@ def run_metrics(run: Any) -> dict:
         sd = o.signed_distance_at(pos, run.times[: K + 1, None])  # moving obstacles: at t_k
         clear[o.name] = float(sd.min())
         intrusions += int(np.sum(sd < rp - 1e-6))
-        intrusions_after_start += int(np.sum(sd[1:] < np.minimum(rp, sd[:1]) - 1e-6))
+        intrusions_after_start += int(np.sum(intrusion_growth(sd, rp) > 1e-6))
         collisions += int(np.sum(sd < 0))
     e_xy, e_z = formation_errors(run)
     st_t = run.solve_time[:K]

@@ -243,6 +243,8 @@ class Obstacle(abc.ABC):
     def signed_distance_at(self, points: np.ndarray, t: Any) -> np.ndarray:
         """Signed distance (m) of points (..., 3) to the obstacle at time(s) ``t`` (s);
         ``t`` broadcasts against the points' leading axes."""
+        if not self.moving:
+            return self.signed_distance(points)
         t = np.asarray(t, dtype=float)[..., None]
         return self.signed_distance(np.asarray(points, dtype=float) - self.velocity * t)
 

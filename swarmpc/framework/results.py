@@ -127,11 +127,12 @@ def versions() -> dict[str, str]:
     return out
 
 
-def _clean(obj: Any) -> Any:
+def json_ready(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers, tuples as lists, non-finite floats as None."""
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_ready(v) for v in obj]
     if isinstance(obj, (np.floating, float)):
         f = float(obj)
         return f if math.isfinite(f) else None
@@ -163,7 +164,7 @@ def write_results(run: RunResult, directory: str | os.PathLike, figures: bool = 
         "first_step_s": run.first_step_time,
         "versions": versions(),
     }
-    atomic_write(out / "summary.json", json.dumps(_clean(summary), indent=2) + "\n")
+    atomic_write(out / "summary.json", json.dumps(json_ready(summary), indent=2) + "\n")
     if figures:
         from swarmpc.framework.figures import draw_figures
 

@@ -768,11 +768,14 @@ class UAVController:
             clear_idx.append(j)
             clear_flags.append((1.0, margin))
             motion.append((*o.displacement(t), *(o.velocity * self.dt)))
-        pairs = list(zip(self.obstacles, acts, strict=True))
-        xy = [a.xy_term for o, a in pairs if a.xy_term is not None]
-        xy_drift = [o.velocity[:2] * self.dt for o, a in pairs if a.xy_term is not None]
-        zt = [a.z_term for o, a in pairs if a.z_term is not None]
-        z_drift = [o.velocity[2] * self.dt for o, a in pairs if a.z_term is not None]
+        xy, xy_drift, zt, z_drift = [], [], [], []  # active terms, their motion per step
+        for o, a in zip(self.obstacles, acts, strict=True):
+            if a.xy_term is not None:
+                xy.append(a.xy_term)
+                xy_drift.append(o.velocity[:2] * self.dt)
+            if a.z_term is not None:
+                zt.append(a.z_term)
+                z_drift.append(o.velocity[2] * self.dt)
         # higher-priority neighbours that can interact (eqs. 19-20, hard separation): this
         # UAV is within s step_reach of p0 at step s, so a plan q with |q(s) - p0| >
         # s step_reach + interaction_distance at every s can neither bring a separation row

@@ -108,7 +108,8 @@ import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.lazy import require
-from swarmpc.framework.metrics import table5_violations
+from swarmpc.framework.metrics import intrusion_growth, table5_violations
+from swarmpc.framework.results import json_ready
 
 #: max |re-simulated - recorded| of any state component (m, m/s, rad) for a match
 RESIM_TOL = 1e-6
@@ -170,7 +171,7 @@ class Check:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (non-finite floats become None)."""
-        return _jsonable(dataclasses.asdict(self))
+        return json_ready(dataclasses.asdict(self))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -234,7 +235,7 @@ class Certificate:
             "failed": self.failed,
             "checks": {c.name: c.to_dict() for c in self.checks},
             "summary_agrees": self.summary_agrees,
-            "summary_agreement": _jsonable(self.summary_agreement),
+            "summary_agreement": json_ready(self.summary_agreement),
         }
 
     def text(self) -> str:
@@ -263,13 +264,6 @@ class Certificate:
         else:
             lines.append(f"NOT CERTIFIED: {len(self.failed)} checks fail: {', '.join(self.failed)}")
         return "\n".join(lines)
-
-
-def _jsonable(obj: Any) -> Any:
-    """Plain JSON types; NaN / inf become None (the cleaner of ``summary.json``)."""
-    from swarmpc.framework.results import _clean
-
-    return _clean(obj)
 
 
 def write_certificate(certificate: Certificate, path: str | os.PathLike[str]) -> Path:
@@ -593,8 +587,7 @@ def check_protection_zone(scenario: Any, fl: _Flight, sd: np.ndarray) -> Check:
     obs = scenario.obstacles
     K1 = fl.pos.shape[0]
     tol = _contract_tolerance(scenario, K1)[None, 1:, None]
-    allowed = np.minimum(rp, sd[:, :1])  # (n_obs, 1, n): min(R^p, sd(0)), metrics.py's rule
-    depth = allowed - sd[:, 1:]  # growth beyond the allowed clearance (m), (n_obs, K, n)
+    depth = intrusion_growth(sd, rp)  # metrics.py's rule: (n_obs, K, n), m
     inside = sd[:, 1:] < rp
     detail = {
         "unit": "m",

@@ -1,10 +1,11 @@
-"""Parsing helpers shared by the obstacle primitives' ``from_config``."""
+"""Parsing helpers shared by the obstacle primitives' ``from_config`` / ``to_config``."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 from swarmpc.framework.errors import ConfigurationError
 
@@ -54,3 +55,45 @@ def name(table: Mapping[str, Any], path: str, default: str) -> str:
     if not isinstance(v, str) or not v.strip():
         raise ConfigurationError(f"must be a non-empty string, got {v!r}", f"{path}.name")
     return v
+
+
+@dataclasses.dataclass(frozen=True)
+class Key:
+    """One number of an obstacle's ``[[obstacles]]`` table: TOML ``key`` -> dataclass
+    ``field``, with :func:`number`'s checks."""
+
+    key: str
+    field: str
+    positive: bool = False
+    allow_inf: bool = False
+    default: float | None = None
+
+
+class KeyTable:
+    """Mixin of an obstacle dataclass: ``from_config`` / ``to_config`` from ``CONFIG_KEYS``
+    (plus ``kind`` and ``name``, whose default is the kind), keys checked in that order."""
+
+    CONFIG_KEYS: ClassVar[tuple[Key, ...]] = ()
+
+    @classmethod
+    def from_config(cls, table: Mapping[str, Any], path: str) -> Any:
+        check_keys(table, {"kind", "name", *(k.key for k in cls.CONFIG_KEYS)}, path)
+        return cls(
+            name=name(table, path, cls.kind),  # type: ignore[attr-defined]
+            **{
+                k.field: number(
+                    table,
+                    k.key,
+                    path,
+                    positive=k.positive,
+                    allow_inf=k.allow_inf,
+                    default=k.default,
+                )
+                for k in cls.CONFIG_KEYS
+            },
+        )
+
+    def to_config(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"kind": self.kind, "name": self.name}  # type: ignore[attr-defined]
+        out.update({k.key: getattr(self, k.field) for k in self.CONFIG_KEYS})
+        return out

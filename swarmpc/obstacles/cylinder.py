@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -16,14 +15,14 @@ import numpy as np
 from swarmpc.framework.geometry import NORM_EPS2, ray_foot
 from swarmpc.framework.mathops import fabs, fmax, fmin, select, sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import check_keys, name, number
+from swarmpc.obstacles._common import Key, KeyTable
 
 #: height used for the FCL geometry of an infinite cylinder (m); any UAV altitude is far below
 FCL_INFINITE_HEIGHT = 1.0e5
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Cylinder(Obstacle):
+class Cylinder(KeyTable, Obstacle):
     """A vertical cylinder of ``radius`` (m) around (x, y), occupying 0 <= z <= height.
 
     ``height = inf`` is a cylinder of unlimited height (occupying every z).
@@ -44,17 +43,13 @@ class Cylinder(Obstacle):
         """Unlimited height (a thunderstorm cell of the paper)."""
         return math.isinf(self.height)
 
-    @classmethod
-    def from_config(cls, table: Mapping[str, Any], path: str) -> Cylinder:
-        """Keys: ``kind``, ``name``, ``x_m``, ``y_m``, ``radius_m``, ``height_m`` (or ``inf``)."""
-        check_keys(table, {"kind", "name", "x_m", "y_m", "radius_m", "height_m"}, path)
-        return cls(
-            name=name(table, path, "cylinder"),
-            x=number(table, "x_m", path),
-            y=number(table, "y_m", path),
-            radius=number(table, "radius_m", path, positive=True),
-            height=number(table, "height_m", path, positive=True, allow_inf=True),
-        )
+    #: scenario keys besides ``kind`` and ``name`` (KeyTable's from_config / to_config)
+    CONFIG_KEYS: ClassVar[tuple[Key, ...]] = (
+        Key("x_m", "x"),
+        Key("y_m", "y"),
+        Key("radius_m", "radius", positive=True),
+        Key("height_m", "height", positive=True, allow_inf=True),
+    )
 
     @classmethod
     def example_config(cls) -> dict[str, Any]:
@@ -66,16 +61,6 @@ class Cylinder(Obstacle):
             "y_m": 60.0,
             "radius_m": 45.0,
             "height_m": 30.0,
-        }
-
-    def to_config(self) -> dict[str, Any]:
-        return {
-            "kind": self.kind,
-            "name": self.name,
-            "x_m": self.x,
-            "y_m": self.y,
-            "radius_m": self.radius,
-            "height_m": self.height,
         }
 
     def parameter_row(self) -> np.ndarray:

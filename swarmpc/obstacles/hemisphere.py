@@ -6,7 +6,6 @@ The upper half of a ball whose base plane lies at the centre's altitude z.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -20,11 +19,11 @@ from swarmpc.framework.geometry import (
 )
 from swarmpc.framework.mathops import fmax, fmin, select, sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import check_keys, name, number
+from swarmpc.obstacles._common import Key, KeyTable
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Hemisphere(Obstacle):
+class Hemisphere(KeyTable, Obstacle):
     """Upper half-ball of ``radius`` (m) with base centre (x, y, z) (m).
 
     Parameter row: ``[x, y, z, radius, 0, 0, 0, 0]``.
@@ -39,18 +38,13 @@ class Hemisphere(Obstacle):
     z: float = 0.0
     radius: float
 
-    @classmethod
-    def from_config(cls, table: Mapping[str, Any], path: str) -> Hemisphere:
-        """Keys: ``kind``, ``name``, ``x_m``, ``y_m``, ``z_m`` (base plane, default 0),
-        ``radius_m``."""
-        check_keys(table, {"kind", "name", "x_m", "y_m", "z_m", "radius_m"}, path)
-        return cls(
-            name=name(table, path, "hemisphere"),
-            x=number(table, "x_m", path),
-            y=number(table, "y_m", path),
-            z=number(table, "z_m", path, default=0.0),
-            radius=number(table, "radius_m", path, positive=True),
-        )
+    #: scenario keys besides ``kind`` and ``name`` (KeyTable's from_config / to_config)
+    CONFIG_KEYS: ClassVar[tuple[Key, ...]] = (
+        Key("x_m", "x"),
+        Key("y_m", "y"),
+        Key("z_m", "z", default=0.0),
+        Key("radius_m", "radius", positive=True),
+    )
 
     @classmethod
     def example_config(cls) -> dict[str, Any]:
@@ -62,16 +56,6 @@ class Hemisphere(Obstacle):
             "y_m": 160.0,
             "z_m": 0.0,
             "radius_m": 90.0,
-        }
-
-    def to_config(self) -> dict[str, Any]:
-        return {
-            "kind": self.kind,
-            "name": self.name,
-            "x_m": self.x,
-            "y_m": self.y,
-            "z_m": self.z,
-            "radius_m": self.radius,
         }
 
     def parameter_row(self) -> np.ndarray:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -17,11 +16,11 @@ from swarmpc.framework.geometry import (
 )
 from swarmpc.framework.mathops import sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import check_keys, name, number
+from swarmpc.obstacles._common import Key, KeyTable
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Sphere(Obstacle):
+class Sphere(KeyTable, Obstacle):
     """A ball of radius ``radius`` (m) centred at (x, y, z) (m).
 
     Parameter row: ``[x, y, z, radius, 0, 0, 0, 0]``.
@@ -36,17 +35,13 @@ class Sphere(Obstacle):
     z: float
     radius: float
 
-    @classmethod
-    def from_config(cls, table: Mapping[str, Any], path: str) -> Sphere:
-        """Keys: ``kind``, ``name``, ``x_m``, ``y_m``, ``z_m``, ``radius_m``."""
-        check_keys(table, {"kind", "name", "x_m", "y_m", "z_m", "radius_m"}, path)
-        return cls(
-            name=name(table, path, "sphere"),
-            x=number(table, "x_m", path),
-            y=number(table, "y_m", path),
-            z=number(table, "z_m", path),
-            radius=number(table, "radius_m", path, positive=True),
-        )
+    #: scenario keys besides ``kind`` and ``name`` (KeyTable's from_config / to_config)
+    CONFIG_KEYS: ClassVar[tuple[Key, ...]] = (
+        Key("x_m", "x"),
+        Key("y_m", "y"),
+        Key("z_m", "z"),
+        Key("radius_m", "radius", positive=True),
+    )
 
     @classmethod
     def example_config(cls) -> dict[str, Any]:
@@ -58,16 +53,6 @@ class Sphere(Obstacle):
             "y_m": 305.0,
             "z_m": 63.0,
             "radius_m": 60.0,
-        }
-
-    def to_config(self) -> dict[str, Any]:
-        return {
-            "kind": self.kind,
-            "name": self.name,
-            "x_m": self.x,
-            "y_m": self.y,
-            "z_m": self.z,
-            "radius_m": self.radius,
         }
 
     def parameter_row(self) -> np.ndarray:

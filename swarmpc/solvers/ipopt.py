@@ -127,26 +127,27 @@ class IpoptSolver(Solver):
         mults = self._state.setdefault("multipliers", {})
         warm_mults = mults.get(mkey) if self.warm_start_multipliers else None
         status, nit, x, lam = self._run(solver, problem.free_part(guess), p, warm_mults)
-        candidates = []  # (U, fallback tag): an unconverged point is a fallback
+        candidates = []  # (U, its evaluation, fallback tag): an unconverged point is a fallback
+
+        def add(xs: np.ndarray, tag: str | None) -> None:
+            U = problem.full_controls(xs)
+            candidates.append((U, problem.evaluate(U), tag))
+
         if np.all(np.isfinite(x)):
-            tag = None if status in SUCCESS_STATUSES else "last_iterate"
-            candidates.append((problem.full_controls(x), tag))
-        first_feasible = bool(candidates) and problem.evaluate(candidates[0][0]).feasible
-        if self.retry_cold and not first_feasible:
+            add(x, None if status in SUCCESS_STATUSES else "last_iterate")
+        if self.retry_cold and not (candidates and candidates[0][1].feasible):
             status2, nit2, x2, lam2 = self._run(solver, problem.free_part(problem.hold_plan()), p)
             nit += nit2
             if np.all(np.isfinite(x2)):
-                tag = "cold_restart" if status2 in SUCCESS_STATUSES else "last_iterate"
-                candidates.append((problem.full_controls(x2), tag))
+                add(x2, "cold_restart" if status2 in SUCCESS_STATUSES else "last_iterate")
             if status2 in SUCCESS_STATUSES:
                 status, lam = status2, lam2
         if lam is not None and self.warm_start_multipliers:
             mults[mkey] = lam
         converged = status in SUCCESS_STATUSES
-        candidates.append((guess, "warm_start"))
+        candidates.append((guess, problem.evaluate(guess), "warm_start"))
         best_U, best_ev, fallback = None, None, None
-        for U, tag in candidates:
-            ev = problem.evaluate(U)
+        for U, ev, tag in candidates:
             if best_ev is None or deb_better(ev, best_ev):
                 best_U, best_ev, fallback = U, ev, tag
         if best_ev is not None and not best_ev.feasible:

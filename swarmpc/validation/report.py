@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.results import _clean, atomic_write, versions
+from swarmpc.framework.results import atomic_write, json_ready, versions
 from swarmpc.validation.closed_loop import METRICS, LoopRun, aggregate
 from swarmpc.validation.instances import PHASES
 from swarmpc.validation.same_instance import REFERENCE, summarise
@@ -419,7 +419,8 @@ def closed_loop_figures(closed: Mapping[str, Mapping[str, Any]]) -> dict[str, An
 # --------------------------------------------------------------------------- markdown
 
 
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+def md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A Markdown table."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
@@ -449,7 +450,7 @@ def _same_instance_md(
         "feasible plan is known but the answer is infeasible; *hard violations* = the answer "
         "violates a hard constraint by more than 1e-6.",
         "",
-        _md_table(
+        md_table(
             [
                 "solver",
                 "n",
@@ -483,7 +484,7 @@ def _same_instance_md(
         "",
         "### By phase",
         "",
-        _md_table(
+        md_table(
             [
                 "solver",
                 "phase",
@@ -566,7 +567,7 @@ def _closed_loop_md(closed: Mapping[str, Mapping[str, Any]], seeds: Sequence[int
         "excludes step 0 (one-time compilation). Table-5 violations, collisions and "
         "violating plans: the largest count of any seed.",
         "",
-        _md_table(
+        md_table(
             [
                 "solver",
                 "seeds",
@@ -642,7 +643,7 @@ def report_markdown(
     parts += [
         "## Targets of issue 5",
         "",
-        _md_table(
+        md_table(
             ["target", "measured", "met"],
             [[g["target"], g["measured"], verdict[g["met"]]] for g in goals],
         ),
@@ -741,7 +742,7 @@ def write_report(
     doc["targets"] = goals
     doc["meta"] = meta
     files += ["validation.json", "report.md"]
-    atomic_write(out / "validation.json", json.dumps(_clean(doc), indent=2) + "\n")
+    atomic_write(out / "validation.json", json.dumps(json_ready(doc), indent=2) + "\n")
     atomic_write(
         out / "report.md",
         report_markdown(

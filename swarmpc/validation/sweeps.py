@@ -187,15 +187,9 @@ def _write(path: Path, text: str | bytes) -> None:
     atomic_write(path, text)
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
 def write_fault_report(rows: Sequence[dict], out: Path, command: str, rp: float) -> Path:
     """``faults.csv``, ``faults.png`` and ``faults.md`` in ``out``."""
-    from swarmpc.validation.report import csv_text
+    from swarmpc.validation.report import csv_text, md_table
 
     out.mkdir(parents=True, exist_ok=True)
     _write(out / "faults.csv", csv_text(FAULT_COLUMNS, rows))
@@ -207,7 +201,7 @@ def write_fault_report(rows: Sequence[dict], out: Path, command: str, rp: float)
         "",
         f"One closed-loop run per cell; separation is violated below 2 R^p = {2 * rp:g} m.",
         "",
-        _table(
+        md_table(
             [
                 "loss",
                 "delay (steps)",
@@ -267,7 +261,7 @@ def _fault_figure(rows: Sequence[dict], path: Path, rp: float) -> None:
 
 def write_safety_report(rows: Sequence[dict], out: Path, command: str) -> Path:
     """``safety.csv``, ``safety.json`` and ``safety.md`` in ``out``."""
-    from swarmpc.validation.report import csv_text
+    from swarmpc.validation.report import csv_text, md_table
 
     out.mkdir(parents=True, exist_ok=True)
     flown = [r for r in rows if "excluded" not in r]
@@ -313,7 +307,7 @@ def write_safety_report(rows: Sequence[dict], out: Path, command: str) -> Path:
         "the leader's path, so the corridor is never blocked outright). Safe = no collision, "
         "no separation below 2 R^p, no Table 5 violation.",
         "",
-        _table(
+        md_table(
             [
                 "solver",
                 "runs",
