@@ -28,6 +28,7 @@ _COMMANDS = {
     "animate": "swarmpc.commands.animate_cmd:cmd_animate",
     "validate": "swarmpc.commands.validate_cmd:cmd_validate",
     "verify": "swarmpc.commands.verify_cmd:cmd_verify",
+    "sweep": "swarmpc.commands.sweep_cmd:cmd_sweep",
 }
 
 
@@ -51,9 +52,18 @@ def build_parser() -> argparse.ArgumentParser:
     ssub.add_parser("list", help="list the shipped scenarios")
     show = ssub.add_parser("show", help="print a shipped scenario as TOML")
     show.add_argument("name", nargs="?", default="paper")
-    gen = ssub.add_parser("generate", help="write a seeded generated scenario (large swarms)")
+    gen = ssub.add_parser(
+        "generate", help="write a seeded generated scenario (large swarms, course families)"
+    )
     gen.add_argument("--uavs", type=int, required=True, help="number of UAVs N (>= 1)")
-    gen.add_argument("--obstacles", type=int, default=0, help="number of obstacles M (>= 0)")
+    gen.add_argument(
+        "--family",
+        default=None,
+        help="course family: forest, walls, urban, movers or mixed (default: a random field)",
+    )
+    gen.add_argument(
+        "--obstacles", type=int, default=None, help="random field: number of obstacles M (>= 0)"
+    )
     gen.add_argument("--seed", type=int, default=0, help="generator seed")
     gen.add_argument("--out", default=None, help="TOML file to write (default: stdout)")
 
@@ -107,6 +117,28 @@ def build_parser() -> argparse.ArgumentParser:
     ve = sub.add_parser("verify", help="re-simulate a result directory and certify its safety")
     ve.add_argument("directory")
     ve.add_argument("--json", default=None, help="also write the certificate as JSON here")
+
+    sw = sub.add_parser("sweep", help="fly seeded courses with each solver and certify them")
+    swsub = sw.add_subparsers(dest="sweep_command", required=True, parser_class=_Parser)
+    sa = swsub.add_parser("safety", help="safety sweep over course families, seeds and solvers")
+    sa.add_argument(
+        "--families",
+        default="forest,walls,urban,movers",
+        help="comma-separated: forest, walls, urban, movers, mixed, field",
+    )
+    sa.add_argument("--seeds", type=int, default=10, help="courses per family (>= 1)")
+    sa.add_argument("--solvers", default="apcmpio,ipopt", help="comma-separated solver names")
+    sa.add_argument("--uavs", type=int, default=6, help="UAVs per course (1..200)")
+    sa.add_argument(
+        "--obstacles", type=int, default=None, help="family field: obstacles per field (6)"
+    )
+    sa.add_argument(
+        "--duration", type=float, default=None, help="seconds flown (default: the whole course)"
+    )
+    sa.add_argument("--workers", type=int, default=None, help="local worker processes (>= 1)")
+    sa.add_argument("--scheduler", default=None, help="Dask scheduler address, or 'local'")
+    sa.add_argument("--out", default="validation/safety", help="report directory")
+    sa.add_argument("--quiet", action="store_true", help="no progress output")
     return p
 
 

@@ -397,11 +397,12 @@ def test_start_deep_inside_an_obstacle_strict(paper, model):
 def test_brake_fallback_slows_down_and_levels_off(paper, model, climb):
     """NaN plugin in the protection zone, climbing or sinking: the braking plan is the least
     violating candidate; its first command is the slowest admissible speed, the current yaw
-    and the vertical speed closest to zero that the rate limit allows."""
+    and the vertical speed closest to zero that the rate limit allows (the fallback chain
+    alone: the safety layer off)."""
     sc = paper
     x0 = IN_ZONE.copy()
     x0[5] = climb
-    settings = dataclasses.replace(sc.mpc, intrusion_rule="strict")
+    settings = dataclasses.replace(sc.mpc, intrusion_rule="strict", safety_layer="off")
     hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = controller(sc, NaNSolver(), obstacles=world(SPHERE), settings=settings)
     rec = ctrl.step(0, x0, straight_reference(x0, hmax))

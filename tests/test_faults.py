@@ -1,12 +1,15 @@
-"""Communication faults: losses, delays, noisy positions (issue 7)."""
+"""Communication faults: losses, delays, noisy positions, and the margins that keep them safe."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.faults import Channel, FaultSettings
+from swarmpc.framework.faults import Channel, FaultSettings, MarginRule, held_margin
+from swarmpc.framework.metrics import run_metrics, table5_violations
 from swarmpc.framework.scenario import load_scenario, scenario_from_dict, scenario_to_dict
 from swarmpc.framework.simulator import simulate
 
@@ -25,6 +28,11 @@ def _run(overrides, hook=None):
         ("faults.position_noise_m=-0.1", "faults.position_noise_m: must be a finite number >= 0"),
         ("faults.delay_steps=30", "faults.delay_steps: must be below max_plan_age_steps (20)"),
         ("faults.loss=0.1", "faults.loss: unknown key (allowed: packet_loss, delay_steps"),
+        ("faults.stale_margin=some", 'faults.stale_margin: must be "reachable", "none" or a'),
+        ("faults.stale_margin=-1", 'faults.stale_margin: must be "reachable", "none" or a'),
+        ("faults.stale_margin_cap_m=-1", "faults.stale_margin_cap_m: must be a number >= 0"),
+        ("faults.noise_bound_sigmas=0", "faults.noise_bound_sigmas: must be a finite number > 0"),
+        ("faults.margin_growth=grow", 'faults.margin_growth: must be "held" or "free"'),
     ],
 )
 def test_bad_fault_settings_name_the_key(override, message):
@@ -94,3 +102,197 @@ def test_delayed_plans_reach_the_problems():
     # nothing has arrived during the first two samples; afterwards neighbours are known
     assert all(n == 0 for k, n in sizes if k < 2)
     assert any(n > 0 for k, n in sizes if k >= 2)
+
+
+# --- margins: noise tightening (eq. 3), stale plans ------------------------------------------
+PAPER = load_scenario(None)
+MODEL = PAPER.model
+DT = PAPER.dt
+
+
+def test_tightened_limits_are_the_eq3_effect_of_a_z_error():
+    e = 4 * 0.2  # noise_bound_sigmas x sigma
+    m = MODEL.tightened(e, DT)
+    # a z error e enters the vertical rate as e / beta_z and lambda(k+1) as e tau / beta_z
+    assert m.dlambda_max == pytest.approx(MODEL.dlambda_max - e / MODEL.beta_z) == 3.2
+    assert m.lambda_max == pytest.approx(MODEL.lambda_max - e * DT / MODEL.beta_z) == 4.6
+    assert m.lambda_min == pytest.approx(MODEL.lambda_min + e * DT / MODEL.beta_z) == -4.6
+    # x, y, z errors do not enter v or psi (eq. 3): those limits are unchanged
+    assert (m.dv_max, m.dpsi_max, m.v_min, m.v_max) == (
+        MODEL.dv_max,
+        MODEL.dpsi_max,
+        MODEL.v_min,
+        MODEL.v_max,
+    )
+    assert MODEL.tightened(0.0, DT) is MODEL
+    with pytest.raises(ConfigurationError, match="no admissible vertical rate"):
+        MODEL.tightened(5.0, DT)
+    # what the controllers plan with: that model and R^p grown by the Euclidean bound
+    f = FaultSettings(position_noise_m=0.2)
+    planned, settings = f.controller_view(MODEL, PAPER.mpc, DT)
+    assert planned == m
+    assert settings.protection_radius == pytest.approx(
+        PAPER.mpc.protection_radius + math.sqrt(3) * e
+    )
+    assert FaultSettings(delay_steps=2).controller_view(MODEL, PAPER.mpc, DT) == (
+        MODEL,
+        PAPER.mpc,
+    )
+
+
+def test_tightened_box_at_the_measured_state_keeps_table5_on_the_true_state():
+    rng = np.random.default_rng(0)
+    e = 0.8
+    m = MODEL.tightened(e, DT)
+    worst = -np.inf
+    for _ in range(2000):
+        x = np.array(
+            [
+                0.0,
+                0.0,
+                rng.uniform(5, 15),
+                rng.uniform(0, 6),
+                rng.uniform(5, 60),
+                rng.uniform(-4.6, 4.6),
+            ]
+        )
+        err = rng.uniform(-e, e, 3)
+        seen = x.copy()
+        seen[[0, 1, 4]] += err
+        lo, hi = m.admissible_box(seen, DT)
+        u = lo + rng.uniform(0, 1, 3) * (hi - lo)
+        u[rng.integers(3)] = (lo if rng.random() < 0.5 else hi)[0]  # corners too
+        u = np.clip(u, lo, hi)
+        xn = MODEL.step_batch(x, u, DT)
+        rows = MODEL.step_rows(x, xn, u, DT)
+        worst = max(worst, float(np.max(rows)))
+    assert worst <= 1e-9
+
+
+def test_stale_plan_bound_holds_for_every_admissible_replan():
+    """D_reach + D_plan bounds how far a sender that re-plans freely (inside eq. 5) ends up
+    from the row of its old plan; a = 0 and a = 1 need no stale margin."""
+    rule = FaultSettings(stale_margin_cap_m=math.inf).margin_rule(MODEL, DT)
+    a_max, c_max = MODEL.velocity_change_bounds()
+    assert a_max == pytest.approx(math.hypot(4.0, 15.0 * math.radians(10.0), 4.0))
+    assert c_max == pytest.approx(math.hypot(30.0, 10.0))
+    step = a_max * DT**2
+    assert [rule.reach(n) for n in range(1, 7)] == pytest.approx(
+        [0, 0, step, 3 * step, 6 * step, 10 * step]
+    )
+    rng = np.random.default_rng(1)
+    n_max, worst = 7, 0.0
+    for _ in range(300):
+        x0 = np.array([0.0, 0.0, rng.uniform(5, 15), rng.uniform(0, 6), 30.0, rng.uniform(-5, 5)])
+
+        def fly(first, x0=x0):
+            xs, x = [x0], x0
+            for s in range(n_max):
+                lo, hi = MODEL.admissible_box(x, DT)
+                u = first if s == 0 else lo + rng.integers(0, 2, 3) * (hi - lo)
+                x = MODEL.step_batch(x, np.clip(u, lo, hi), DT)
+                xs.append(x)
+            return np.array(xs)[:, [0, 1, 4]]
+
+        lo, hi = MODEL.admissible_box(x0, DT)
+        u0 = lo + rng.uniform(0, 1, 3) * (hi - lo)
+        plan, true = fly(u0), fly(u0)  # the same first command, then different re-plans
+        for age in range(n_max - 1):
+            n = age + 2
+            if n > n_max:
+                break
+            bound = rule.stale(plan, age)
+            gap = float(np.linalg.norm(true[n] - plan[n]))
+            assert gap <= bound + 1e-9
+            worst = max(worst, gap / max(bound, 1e-9) if bound > 0 else 0.0)
+        assert rule.stale(plan, 0) == pytest.approx(0.0, abs=1e-9)
+    assert worst > 0.5  # the bound is not vacuous: bang-bang re-plans come close to it
+
+
+def test_margins_scale_cap_noise_and_held():
+    q = np.array([[0.0, 5.0 * s, 20.0] for s in range(6)])  # straight at 10 m/s
+    full = FaultSettings(stale_margin_cap_m=math.inf).margin_rule(MODEL, DT)
+    assert full.margin(q, 4) == pytest.approx(full.reach(6))
+    assert FaultSettings(stale_margin="none").margin_rule(MODEL, DT).margin(q, 4) == 0.0
+    half = FaultSettings(stale_margin=0.5, stale_margin_cap_m=math.inf).margin_rule(MODEL, DT)
+    assert half.margin(q, 4) == pytest.approx(0.5 * full.reach(6))
+    assert FaultSettings(stale_margin_cap_m=3.0).margin_rule(MODEL, DT).margin(q, 4) == 3.0
+    noisy = FaultSettings(position_noise_m=0.2, stale_margin="none").margin_rule(MODEL, DT)
+    # the sender's own error at n = 2: x, y exactly, z with |1 - tau^2 / beta_z| = 0.75
+    assert noisy.noise(0) == pytest.approx(0.8 * math.sqrt(2 + 0.75**2))
+    assert isinstance(noisy, MarginRule)
+    # held: never more than the separation the receiver holds at k + 1
+    assert held_margin(6.0, np.zeros(3), np.array([9.0, 0.0, 0.0]), 4.0) == 5.0
+    assert held_margin(6.0, np.zeros(3), np.array([20.0, 0.0, 0.0]), 4.0) == 6.0
+    assert held_margin(6.0, np.zeros(3), np.array([3.0, 0.0, 0.0]), 4.0) == 0.0
+
+
+def test_noise_is_clipped_at_the_bound():
+    ch = Channel(FaultSettings(position_noise_m=1.0, noise_bound_sigmas=0.5), n_uav=200)
+    seen = ch.measure(0, np.zeros((200, 6)), (0, 1, 4))
+    assert np.max(np.abs(seen[:, [0, 1, 4]])) == pytest.approx(0.5)
+    assert np.all(seen[:, [2, 3, 5]] == 0.0)  # only the positions are measured with noise
+
+
+def _crossing(faults, duration=12.0):
+    """Two UAVs that swap sides head-on at the same altitude, no obstacles."""
+    d = scenario_to_dict(PAPER)
+    d["scenario"].update(duration_s=duration, name="crossing-pair")
+    d["leader"] = {
+        "x_m": 0.0,
+        "y_m": 0.0,
+        "z_m": 20.0,
+        "v_mps": 10.0,
+        "psi_deg": 0.0,
+        "lambda_mps": 0.0,
+        "segments": [
+            {
+                "t_start_s": 0.0,
+                "t_end_s": duration,
+                "v_mps": 10.0,
+                "yaw_rate_degps": 0.0,
+                "climb_rate_mps": 0.0,
+            }
+        ],
+    }
+    d["uavs"] = [
+        {
+            "name": n,
+            "x_m": x,
+            "y_m": 0.0,
+            "z_m": 20.0,
+            "v_mps": 10.0,
+            "psi_deg": 0.0,
+            "lambda_mps": 0.0,
+        }
+        for n, x in (("A", -15.0), ("B", 15.0))
+    ]
+    offsets = [[15.0, 0.0, 0.0], [-15.0, 0.0, 0.0]]
+    d["formation"] = [
+        {"t_start_s": 0.0, "t_end_s": duration, "shape": "swap", "offsets_m": offsets}
+    ]
+    d["obstacles"] = []
+    d["faults"] = faults
+    return scenario_from_dict(d)
+
+
+def test_stale_plans_of_a_crossing_neighbour_keep_the_separation():
+    faults = {"packet_loss": 0.3, "delay_steps": 3}
+    rp = PAPER.mpc.protection_radius
+    run = simulate(_crossing(faults))
+    m = run_metrics(run)
+    assert m["separation_violations"] == 0 and m["min_separation_m"] >= 2 * rp
+    # the same channel without the stale-plan margin flies into the protection zones
+    bare = run_metrics(simulate(_crossing({**faults, "stale_margin": "none"})))
+    assert bare["min_separation_m"] < 2 * rp
+
+
+def test_noisy_positions_keep_table5_on_the_true_state(monkeypatch):
+    ov = ["scenario.duration_s=10", "faults.position_noise_m=0.2"]
+    run = simulate(load_scenario(None, ov))
+    K = run.steps_done
+    assert table5_violations(run.states[: K + 1], MODEL, DT)["total"] == 0
+    # planning with the scenario's limits at the measured state breaks them on the true one
+    monkeypatch.setattr(FaultSettings, "controller_view", lambda self, m, s, dt: (m, s))
+    raw = simulate(load_scenario(None, ov))
+    assert table5_violations(raw.states[: K + 1], MODEL, DT)["dlambda_rate"] > 0

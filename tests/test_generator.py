@@ -16,6 +16,7 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from swarmpc.cli import main
+from swarmpc.framework.courses.layout import Corridor, column_offsets, virtual_leader
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.generator import (
     MAX_UAVS,
@@ -227,6 +228,62 @@ def test_wedge_and_grid_slots_by_hand():
     )
 
 
+@pytest.mark.parametrize("n", [1, 2, 6, 7, 18, 19, 200])
+def test_ring_slots(n):
+    ring = lattice_offsets("ring", n, 10.0)
+    assert ring.shape == (n, 3) and np.all(ring[:, 2] == 0.0)
+    radius = np.hypot(ring[:, 0], ring[:, 1])
+    if n == 1:
+        np.testing.assert_array_equal(ring, [[0.0, 0.0, 0.0]])
+        return
+    assert pdist(ring).min() >= 10.0 - 1e-5
+    # ring j at radius 10 j holds at most 6 j slots, inner rings full before outer ones
+    rings = np.round(radius / 10.0).astype(int)
+    np.testing.assert_allclose(radius, 10.0 * rings, atol=1e-5)
+    counts = np.bincount(rings)[1:]
+    assert all(c == 6 * (j + 1) for j, c in enumerate(counts[:-1]))
+    assert 1 <= counts[-1] <= 6 * len(counts)
+    np.testing.assert_allclose(ring[0], [0.0, 10.0, 0.0])  # the first slot is ahead
+
+
+def test_hexagon_is_the_six_slot_ring():
+    h = 10.0 * math.sqrt(3.0) / 2.0
+    np.testing.assert_allclose(
+        lattice_offsets("ring", 6, 10.0),
+        [[0, 10, 0], [h, 5, 0], [h, -5, 0], [0, -10, 0], [-h, -5, 0], [-h, 5, 0]],
+        atol=1e-6,
+    )
+
+
+@pytest.mark.parametrize(("n", "abreast"), [(1, 2), (5, 2), (6, 2), (6, 6), (9, 3), (10, 20)])
+def test_column_slots(n, abreast):
+    col = column_offsets(n, 8.0, abreast)
+    c = min(n, abreast)
+    rows = math.ceil(n / c)
+    assert col.shape == (n, 3)
+    assert np.ptp(col[:, 0]) == pytest.approx((c - 1) * 8.0) or n < c
+    assert set(np.round(col[:, 1], 6)) <= {
+        round((rows - 1) * 4.0 - 8.0 * i, 6) for i in range(rows)
+    }
+    assert col[:, 1].max() == pytest.approx(-col[:, 1].min())  # centred on the leader
+    if n > 1:
+        assert pdist(col).min() >= 8.0 - 1e-9
+
+
+def test_corridor_rule_for_a_moving_obstacle():
+    table = generate_scenario(1, 0, 0, duration_s=10.0, turn_deg=0.0)
+    leader = virtual_leader(table["leader"], 0.5)  # 10 m/s along +X from the origin
+    corridor = Corridor(leader, 20, np.zeros((1, 3)), 5.0, 5.0)
+    sphere = {"kind": "sphere", "x_m": 110.0, "y_m": 0.0, "z_m": 30.0, "radius_m": 10.0}
+    assert corridor.clearance(sphere)[0] == pytest.approx(0.0, abs=1e-6)  # touched at t = 10 s
+    away = dict(sphere, velocity_mps=[10.0, 0.0, 0.0])  # flies ahead of the leader
+    path_clear, start_clear = corridor.clearance(away)
+    assert path_clear == pytest.approx(100.0, abs=1e-6) and start_clear > 80.0
+    assert corridor.admits(away) and not corridor.admits(sphere)
+    towards = dict(sphere, y_m=16.0, velocity_mps=[-10.0, 0.0, 0.0])  # passes 6 m aside
+    assert corridor.clearance(towards)[0] == pytest.approx(6.0, abs=1e-6)
+
+
 def test_reconfiguration_assignment_is_optimal():
     table = generate_scenario(6, 0, 0)
     first, second = (np.array(p["offsets_m"]) for p in table["formation"])
@@ -252,7 +309,7 @@ def test_reconfiguration_assignment_is_optimal():
         ((5,), {"slot_spacing_m": 6.0}, "slot_spacing_m", ">= 2 R^p + separation_margin_m"),
         ((5,), {"speed_mps": 20.0}, "speed_mps", "[5, 15]"),
         ((5,), {"turn_deg": 170.0}, "turn_deg", "deg for this formation"),
-        ((5,), {"shapes": ("wedge", "ring")}, "shapes", "allowed: wedge, grid"),
+        ((5,), {"shapes": ("wedge", "star")}, "shapes", "allowed: wedge, grid, ring"),
         ((5,), {"duration_s": 60.3}, "duration_s", "multiple of dt_s"),
         ((5,), {"leader_clearance_m": 1.0}, "leader_clearance_m", "> 2 (R^p)"),
         ((5,), {"hemisphere_radius_m": (40.0, 30.0)}, "hemisphere_radius_m", "low <= high"),

@@ -28,7 +28,17 @@ OBS = (
 
 
 def make_problem(
-    rng, *, xy=False, z=False, nb=False, clear=False, moving=False, free=(0, 1, 2), horizon=6
+    rng,
+    *,
+    xy=False,
+    z=False,
+    nb=False,
+    clear=False,
+    moving=False,
+    free=(0, 1, 2),
+    horizon=6,
+    safety_horizon=None,
+    substeps=4,
 ):
     x0 = np.array([0.0, 0.0, 10.0, np.radians(90) + rng.normal(0, 0.2), 12.0, rng.normal()])
     ref = np.column_stack(
@@ -45,12 +55,13 @@ def make_problem(
     if z:
         kw["z_terms"] = np.array([[32.0, 0.25], [12.48, 0.144]])
     if nb:
-        kw["neighbours"] = rng.normal(0, 4, (2, horizon + 1, 3)) + np.array([10.0, 3.0, 12.0])
+        ns = max(horizon, safety_horizon or 0)
+        kw["neighbours"] = rng.normal(0, 4, (2, ns + 1, 3)) + np.array([10.0, 3.0, 12.0])
         kw["neighbour_flags"] = np.array([[1.0, 1.0, 4.0], [1.0, 1.0, 3.0]])
     if clear:
         kw["clearance_kinds"] = [KINDS.index(type(o)) for o in OBS]
         kw["clearance_params"] = np.array([o.parameter_row() for o in OBS])
-        kw["clearance_flags"] = np.array([[1.0, 2.0]] * len(OBS))
+        kw["clearance_flags"] = np.array([[1.0, 2.0, float(o.convex)] for o in OBS])
     if moving:  # obstacles with a constant velocity: displacement at k and per step
         kw["xy_drift"] = rng.normal(0, 2, (2, 2))
         kw["z_drift"] = rng.normal(0, 1, 2)
@@ -67,6 +78,9 @@ def make_problem(
         weights=W,
         term_params=TP,
         kind_table=KINDS,
+        safety_horizon=safety_horizon,
+        substeps=substeps,
+        workspace_bounds=[-1e9, 1e9, -1e9, 1e9, 5.0, 40.0],
         **kw,
     )
 
@@ -86,6 +100,7 @@ CASES = {
     "clearance_rows": {"clear": True},
     "everything": {"xy": True, "z": True, "nb": True, "clear": True},
     "moving_obstacles": {"xy": True, "z": True, "clear": True, "moving": True},
+    "safety_horizon": {"nb": True, "clear": True, "moving": True, "safety_horizon": 9},
 }
 
 
@@ -187,17 +202,30 @@ def test_padded_problem_is_the_same_problem():
 
 
 def test_moving_obstacle_rows_are_the_static_sdf_at_the_displaced_point():
-    """Clearance row at step s = required - sdf(p(s) - (d_k + s d)) (constant velocity)."""
+    """Clearance rows along step s -> s+1 = required - the certified lower bound of verify
+    (verify._interval_bounds) of the sdf along the segment in the obstacle's frame, the
+    obstacle displaced by d_k + s d (constant velocity), over the safety horizon."""
+    from swarmpc.framework.verify import _interval_bounds
+
     rng = np.random.default_rng(11)
-    p = make_problem(rng, clear=True, moving=True)
+    p = make_problem(rng, clear=True, moving=True, safety_horizon=8)
+    assert p.safety_horizon == 8 and p.substeps == 4
     U = p.decode(rng.uniform(size=p.n_free))
     ev = p.evaluate(U)
     pos = ev.trajectory[:, [0, 1, 4]]
-    first = p.horizon * MODEL.n_constraint_rows
-    steps = np.arange(MODEL.position_delay_steps + 1, p.horizon + 1)
+    first = p.safety_horizon * MODEL.n_constraint_rows
+    M = p.substeps
+    grid = np.linspace(0.0, 1.0, M + 1)
+    steps = np.arange(MODEL.position_delay_steps, p.safety_horizon)
+    per_obstacle = len(steps) * M
     for j, o in enumerate(OBS):
         m = p.clearance_motion[j]
-        shifted = pos[steps] - (m[:3] + steps[:, None] * m[3:])
-        expect = 2.0 - o.signed_distance(shifted)
-        got = ev.rows[first + j * len(steps) : first + (j + 1) * len(steps)]
+        rel = pos - (m[:3] + np.arange(len(pos))[:, None] * m[3:])
+        expect = []
+        for s in steps:
+            a, b = rel[s], rel[s + 1]
+            f = o.signed_distance(a + grid[:, None] * (b - a))
+            low = _interval_bounds(grid, f, float(np.linalg.norm(b - a)), o.convex)
+            expect.extend(p.clearance_flags[j, 1] - low)
+        got = ev.rows[first + j * per_obstacle : first + (j + 1) * per_obstacle]
         np.testing.assert_allclose(got, expect, atol=1e-9)

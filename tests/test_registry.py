@@ -29,6 +29,8 @@ BUILTIN_NAMES = {
     "sphere",
     "cylinder",
     "hemisphere",
+    "box",
+    "wall",
     "pio",
     "cmpio",
     "apcmpio",

@@ -1,7 +1,7 @@
 """Tests of scenario files (swarmpc.framework.scenario) and ``swarmpc check`` / ``scenario``.
 
-The expected numbers are the paper's Tables 2-8 (section 5) with READING.md's readings, typed
-in here by hand.
+The expected numbers are the paper's Tables 2-8 (section 5) with the readings of the cells its
+text extraction garbled (noted in ``paper.toml``), typed in here by hand.
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def test_paper_leader_tables_2_3(paper):
     for seg, (a, b, yaw, climb) in zip(lead.segments, table3, strict=True):
         assert (seg.t_start, seg.t_end, seg.v, seg.climb_rate) == (a, b, 10.0, climb)
         assert seg.yaw_rate == pytest.approx(math.radians(yaw), abs=1e-15)
-    # the climb of [47, 50.5) s takes the leader to z = 24 m (READING.md)
+    # the climb of [47, 50.5) s takes the leader to z = 24 m (Table 3 integrated from z = 10 m)
     assert lead.state_at(50.5)[4] == pytest.approx(24.0)
 
 

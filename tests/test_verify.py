@@ -88,6 +88,21 @@ def test_short_paper_run_is_certified(good):
     assert "CERTIFIED" in good.text() and "NOT CERTIFIED" not in good.text()
 
 
+def test_summary_json_holds_the_certificate(good, good_dir):
+    summary = json.loads((good_dir / "summary.json").read_text())
+    assert summary["certificate"]["certified"] is True
+    assert summary["certificate"]["failed_checks"] == []
+    assert list(summary["certificate"]["checks"]) == [c.name for c in good.checks[:-1]]
+    assert summary["collisions"] == summary["collisions_at_samples"] == 0
+    cont = good.check("clearance_continuous")
+    assert summary["min_clearance_m"] == cont.worst
+    assert summary["min_clearance_m"] <= summary["min_clearance_at_samples_m"]
+    assert summary["min_separation_along_steps_m"] == good.check("separation_continuous").worst
+    assert good.check("workspace").passed and summary["workspace_min_margin_m"] is None
+    fields = good.check("summary_agreement").detail["fields"]
+    assert {"collisions", "min_clearance_m", "certificate.certified"} <= set(fields)
+
+
 def test_sampled_figures_match_an_independent_computation(good, good_dir):
     sc = load_scenario(good_dir / "scenario.toml")
     _, rows = read_rows(good_dir)
@@ -373,7 +388,8 @@ def test_paths_crossing_between_samples_fail_the_continuous_separation(tmp_path)
 def test_cli_exit_codes(good_dir, tmp_path, capsys):
     assert main(["verify", str(good_dir)]) == 0
     out = capsys.readouterr().out
-    assert "CERTIFIED: all 7 checks pass" in out and "FAIL " not in out
+    assert f"CERTIFIED: all {len(CHECK_TITLES)} checks pass" in out and "FAIL " not in out
+    assert len(CHECK_TITLES) == 9
 
     def change(rows):
         row_of(rows, 1.0, "UAV4")["psi_cmd"] = "0.0"

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,81 @@ class _Progress:
         sys.stderr.flush()
 
 
+def _m(value: float | None) -> str:
+    """``1.234 m`` (``0.000 m`` for a rounded negative zero), ``n/a`` for None."""
+    if value is None:
+        return "n/a"
+    text = f"{value:.3f}"
+    return ("0.000" if text == "-0.000" else text) + " m"
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
+    """The one line ``swarmpc run`` prints, from the run's ``summary.json``.
+
+    Every safety figure is the one ``swarmpc verify`` recomputes (the continuous checks along
+    each step, :func:`swarmpc.framework.verify.summary_figures`); the line ends with the
+    certificate's verdict, ``CERTIFIED`` or ``NOT CERTIFIED`` (after the failed checks)::
+
+        paper: 200 steps with apcmpio in 13.4 s (first step 20.1 s, incl. compilation)
+        -> runs/paper-apcmpio; final formation error 0.07 m; 0 steps through an obstacle
+        (0 samples inside, deepest 0.000 m), min clearance along steps 0.590 m (samples
+        2.000 m); 7 protection-zone intrusions (0 deeper than at the start); min separation
+        along steps 3.711 m (samples 4.000 m); workspace unbounded; Table 5 violations 0;
+        CERTIFIED
+
+    (one line; wrapped here). Lengths in m, times in s.
+    """
+    cert = summary["certificate"]
+    if summary.get("clearance_by_obstacle_m"):
+        obstacles = (
+            f"{_plural(summary['collisions'], 'step')} through an obstacle "
+            f"({summary['collisions_at_samples']} samples inside, deepest "
+            f"{_m(summary['deepest_penetration_m'])}), min clearance along steps "
+            f"{_m(summary['min_clearance_m'])} "
+            f"(samples {_m(summary['min_clearance_at_samples_m'])}); "
+            f"{summary['protection_zone_intrusions']} protection-zone intrusions "
+            f"({summary['intrusion_growth_after_start']} deeper than at the start)"
+        )
+    else:
+        obstacles = "no obstacles"
+    if summary.get("min_separation_along_steps_m") is not None:
+        separation = (
+            f"min separation along steps {_m(summary['min_separation_along_steps_m'])} "
+            f"(samples {_m(summary['min_separation_m'])})"
+        )
+    else:
+        separation = "one UAV"
+    if summary.get("workspace_min_margin_m") is None:
+        workspace = "workspace unbounded"
+    else:
+        workspace = (
+            f"workspace min margin {_m(summary['workspace_min_margin_m'])}, "
+            f"{summary['workspace_violations']} samples outside, "
+            f"{summary['workspace_zone_intrusions']} within R^p"
+        )
+    sl = summary.get("safety_layer") or {}
+    layer = (
+        f"safety layer: {sl.get('manoeuvres', 0)} manoeuvres, "
+        f"{sl.get('uncertified', 0)} uncertified steps"
+    )
+    verdict = (
+        "CERTIFIED"
+        if cert["certified"]
+        else f"failed: {', '.join(cert['failed_checks'])}; NOT CERTIFIED"
+    )
+    return (
+        f"{summary['scenario']}: {summary['steps']} steps with {summary['solver']} in "
+        f"{summary['wall_time_s']:.1f} s (first step {summary['first_step_s']:.1f} s, incl. "
+        f"compilation) -> {out}; final formation error "
+        f"{summary['formation_error_xy_final_m']:.2f} m; {obstacles}; {separation}; {workspace}; "
+        f"Table 5 violations {summary['table5_violations']['total']}; {layer}; {verdict}"
+    )
+
+
 def cmd_run(args: Any) -> int:
     """Run the closed loop and write the result directory."""
     from swarmpc.framework.results import write_results
@@ -50,20 +127,13 @@ def cmd_run(args: Any) -> int:
         sc, solver_name=solver_name, seed=args.seed, on_step=progress, workers=args.workers
     )
     write_results(run, out, figures=not args.no_figures)
-    m = run.steps_done
-    import json
-
-    summary = json.loads((out / "summary.json").read_text())
-    print(
-        f"{sc.name}: {m} steps with {solver_name} in {run.wall_time:.1f} s "
-        f"(first step {run.first_step_time:.1f} s, incl. compilation); "
-        f"min separation {summary['min_separation_m']:.2f} m, "
-        f"min clearance {summary['min_clearance_m']:.2f} m, "
-        f"Table 5 violations {summary['table5_violations']['total']}, "
-        f"final formation error {summary['formation_error_xy_final_m']:.2f} m -> {out}"
-    )
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    print(summary_line(summary, out))
     if run.interrupted:
-        print(f"interrupted after {m} steps; the completed steps are in {out}", file=sys.stderr)
+        print(
+            f"interrupted after {run.steps_done} steps; the completed steps are in {out}",
+            file=sys.stderr,
+        )
         return 130
     return 0
 

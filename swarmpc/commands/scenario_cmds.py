@@ -1,4 +1,4 @@
-"""``swarmpc check`` and ``swarmpc scenario list|show``.
+"""``swarmpc check`` and ``swarmpc scenario list|show|generate``.
 
 Errors are not caught here: a :class:`~swarmpc.framework.errors.ConfigurationError` reaches
 :func:`swarmpc.cli.main`, which prints it as one line and exits with code 2.
@@ -52,15 +52,40 @@ def _description(name: str) -> str:
 
 
 #: generator argument -> the ``scenario generate`` option that sets it (for error messages)
-_GENERATE_OPTIONS = {"n_uav": "--uavs", "n_obstacles": "--obstacles", "seed": "--seed"}
+_GENERATE_OPTIONS = {
+    "n_uav": "--uavs",
+    "n_obstacles": "--obstacles",
+    "seed": "--seed",
+    "family": "--family",
+}
+
+
+def _generated_text(args: argparse.Namespace) -> tuple[str, str]:
+    """The TOML text of ``scenario generate`` and what it holds (for the confirmation)."""
+    family = getattr(args, "family", None)
+    obstacles = getattr(args, "obstacles", None)
+    if family is None:
+        from swarmpc.framework.generator import generate_scenario_text
+
+        m = 0 if obstacles is None else obstacles
+        what = f"{args.uavs} UAVs, {m} obstacles, seed {args.seed}"
+        return generate_scenario_text(args.uavs, m, args.seed), what
+    if obstacles is not None:
+        raise ConfigurationError(
+            "applies to the random field only: a course family places its own obstacles",
+            "--obstacles",
+        )
+    from swarmpc.framework.courses import generate_course_text
+
+    what = f"{family} course, {args.uavs} UAVs, seed {args.seed}"
+    return generate_course_text(family, args.uavs, args.seed), what
 
 
 def _generate(args: argparse.Namespace) -> int:
-    """``scenario generate``: write a seeded generated scenario to ``--out`` or stdout."""
-    from swarmpc.framework.generator import generate_scenario_text
-
+    """``scenario generate``: write a seeded generated scenario or course to ``--out`` or
+    stdout."""
     try:
-        text = generate_scenario_text(args.uavs, args.obstacles, args.seed)
+        text, what = _generated_text(args)
     except ConfigurationError as exc:
         option = _GENERATE_OPTIONS.get(exc.path or "", exc.path)
         raise ConfigurationError(exc.reason, option, exc.source) from None
@@ -73,25 +98,28 @@ def _generate(args: argparse.Namespace) -> int:
             fh.write(text)
     except OSError as exc:
         raise ConfigurationError(f"cannot write: {exc.strerror or exc}", "--out", out) from None
-    print(f"wrote {out} ({args.uavs} UAVs, {args.obstacles} obstacles, seed {args.seed})")
+    print(f"wrote {out} ({what})")
     return 0
 
 
 def cmd_scenario(args: argparse.Namespace) -> int:
     """``scenario list``: shipped names and descriptions; ``scenario show NAME``: its TOML;
-    ``scenario generate --uavs N [--obstacles M] [--seed S] [--out FILE]``: a generated one.
+    ``scenario generate --uavs N [--obstacles M | --family NAME] [--seed S] [--out FILE]``: a
+    generated one.
 
     ``show`` prints the shipped file verbatim (comments included), so that
     ``swarmpc scenario show paper > my.toml`` gives an editable copy. ``generate`` writes the
-    TOML of :func:`swarmpc.framework.generator.generate_scenario_text` to ``FILE`` (or stdout);
-    a bad argument is reported under its option's name (``--uavs: must be ...``).
+    TOML of :func:`swarmpc.framework.generator.generate_scenario_text` (a random field of M
+    obstacles) or, with ``--family``, of :func:`swarmpc.framework.courses.generate_course_text`
+    to ``FILE`` (or stdout); a bad argument is reported under its option's name
+    (``--uavs: must be ...``).
 
     Parameters
     ----------
     args
         ``args.scenario_command`` (``"list"``, ``"show"`` or ``"generate"``); for ``show``
-        ``args.name``; for ``generate`` ``args.uavs``, ``args.obstacles``, ``args.seed``,
-        ``args.out``.
+        ``args.name``; for ``generate`` ``args.uavs``, ``args.obstacles``, ``args.family``,
+        ``args.seed``, ``args.out``.
 
     Returns
     -------

@@ -80,6 +80,8 @@ def command_line(args: Any, out: Path) -> str:
         parts.append(str(args.scenario))
     if args.faults:
         parts += ["--faults", "--losses", args.losses, "--delays", args.delays]
+        if getattr(args, "noises", None) is not None:
+            parts += ["--noises", args.noises]
     else:
         parts += ["--solvers", args.solvers, "--seeds", str(args.seeds)]
         parts += ["--every", str(args.every)]
@@ -181,7 +183,10 @@ def _numbers(text: str, option: str, kind: type) -> list:
 
 
 def _fault_sweep(args: Any) -> int:
-    """``--faults``: the communication-fault sweep (swarmpc.validation.sweeps)."""
+    """``--faults``: the communication-fault sweep (swarmpc.validation.sweeps) over
+    ``--noises`` x ``--losses`` x ``--delays``."""
+    import dataclasses
+
     from swarmpc.framework.scenario import load_scenario
     from swarmpc.validation.executors import check_workers, make_executor
     from swarmpc.validation.sweeps import fault_sweep, write_fault_report
@@ -192,25 +197,53 @@ def _fault_sweep(args: Any) -> int:
     say = _Progress(args.quiet)
     losses = _numbers(args.losses, "--losses", float)
     delays = _numbers(args.delays, "--delays", int)
+    # --noises: position-noise standard deviations (m); default the scenario's
+    noises_text = getattr(args, "noises", None)
+    noises = (
+        _numbers(noises_text, "--noises", float)
+        if noises_text is not None
+        else [sc.faults.position_noise_m]
+    )
     if any(not 0.0 <= p <= 1.0 for p in losses):
         raise ConfigurationError(f"must be in [0, 1], got {args.losses}", "--losses")
     if any(d < 0 for d in delays):
         raise ConfigurationError(f"must be >= 0, got {args.delays}", "--delays")
-    say(f"fault sweep on {sc.name}: packet loss {losses} x delay {delays} steps")
+    if any(not (math.isfinite(s) and s >= 0) for s in noises):
+        raise ConfigurationError(f"must be finite and >= 0 (m), got {noises_text}", "--noises")
+    for d in delays:
+        if d >= sc.faults.max_plan_age_steps:
+            raise ConfigurationError(
+                f"must be below faults.max_plan_age_steps ({sc.faults.max_plan_age_steps}), "
+                f"got {d}",
+                "--delays",
+            )
+    for s in noises:  # a noise bound that leaves no admissible vertical rate: refuse early
+        f = dataclasses.replace(sc.faults, position_noise_m=s, delay_steps=0)
+        try:
+            f.controller_view(sc.model, sc.mpc, sc.dt)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{s:g} m: {exc.reason}", "--noises") from None
+    say(
+        f"fault sweep on {sc.name}: position noise {noises} m x packet loss {losses} x delay "
+        f"{delays} steps"
+    )
     with make_executor(args.workers, args.scheduler) as ex:
         rows = fault_sweep(
             sc,
             losses=losses,
             delays=delays,
+            noises=noises,
             executor=ex,
             seed=sc.faults.seed,
-            noise=sc.faults.position_noise_m,
         )
-    path = write_fault_report(rows, out, command_line(args, out), sc.mpc.protection_radius)
+    path = write_fault_report(
+        rows, out, command_line(args, out), sc.mpc.protection_radius, scenario=sc
+    )
     for r in rows:
         print(
-            f"loss {r['packet_loss']:.1f} delay {r['delay_steps']}: min separation "
-            f"{r['min_separation_m']:.2f} m, collisions {r['collisions']}, formation error "
+            f"noise {r['position_noise_m']:g} loss {r['packet_loss']:.1f} delay "
+            f"{r['delay_steps']}: min separation {r['min_separation_m']:.2f} m, collisions "
+            f"{r['collisions']}, Table 5 violations {r['table5_violations']}, formation error "
             f"{r['formation_error_mean_m']:.2f} m"
         )
     print(path)

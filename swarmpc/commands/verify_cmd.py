@@ -1,4 +1,4 @@
-"""``swarmpc verify DIR [--json FILE]``: certify a result directory (issue 7, item 5)."""
+"""``swarmpc verify DIR [--json FILE]``: certify a result directory (see ``framework.verify``)."""
 
 from __future__ import annotations
 

@@ -492,8 +492,9 @@ def check_obstacle(
         ``parameter_row()`` finite, width PARAM_WIDTH; ``sdf`` a static method whose numpy,
         numba and CasADi specialisations agree to 1e-9 on 50 points around the obstacle;
         ``signed_distance`` keeps the batch shape of (5, 3) and (2, 5, 3) points;
-        ``fcl_geometry()`` returns ``(geometry, translation (3,))`` (skipped with a
-        :class:`ContractWarning` when fcl is not installed).
+        ``fcl_geometry()`` returns a piece or a list of pieces, each ``(geometry,
+        translation (3,))`` or ``(geometry, rotation (3, 3), translation (3,))`` (skipped
+        with a :class:`ContractWarning` when fcl is not installed).
     """
     cls, obj = _split(obstacle)
     plugin = _describe(cls)
@@ -649,11 +650,18 @@ def _check_fcl(c: _Collector, obj: Obstacle) -> None:
     res = c.run("fcl_geometry()", obj.fcl_geometry)
     if res is None:
         return
-    ok = isinstance(res, tuple) and len(res) == 2 and res[0] is not None
-    if ok:
-        t = np.asarray(res[1], dtype=float)
-        ok = t.shape == (3,) and bool(np.all(np.isfinite(t)))
-    c.check(ok, f"fcl_geometry() must return (geometry, translation (3,)), got {res!r}")
+    from swarmpc.obstacles.fcl_geometry import fcl_pieces
+
+    try:
+        fcl_pieces(obj)
+        problem = ""
+    except (ValueError, TypeError) as exc:
+        problem = str(exc)
+    c.check(
+        not problem,
+        "fcl_geometry() must return a piece or a list of pieces, each (geometry, translation "
+        f"(3,)) or (geometry, rotation (3, 3), translation (3,)): {problem}",
+    )
 
 
 # --- solvers --------------------------------------------------------------------------------

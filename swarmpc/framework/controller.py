@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.faults import Channel, FaultSettings
+from swarmpc.framework.faults import Channel, FaultSettings, held_margin
 from swarmpc.framework.problem import MPCProblem
 from swarmpc.framework.protocols import MotionModel, Obstacle, Solver
 from swarmpc.framework.settings import MPCSettings
@@ -41,6 +41,7 @@ from swarmpc.framework.uav_controller import (
     agree_priorities,
     check_array,
 )
+from swarmpc.framework.workspace import Workspace
 
 __all__ = [
     "NeighbourPlan",
@@ -83,7 +84,13 @@ class SwarmController:
         Communication faults (:mod:`swarmpc.framework.faults`): with any fault on, plans go
         through a :class:`~swarmpc.framework.faults.Channel` (losses, delays, noisy
         positions) and the UAVs are solved one after the other in priority order, each with
-        the newest plans it has received from the higher-priority UAVs.
+        the newest plans it has received from the higher-priority UAVs, kept 2 R^p plus the
+        margin of :class:`~swarmpc.framework.faults.MarginRule` away (plan age, noise). With
+        position noise the controllers plan with the tightened model and protection radius
+        of :meth:`~swarmpc.framework.faults.FaultSettings.controller_view` (:attr:`model`,
+        :attr:`settings`; the scenario's model stays in :attr:`true_model`).
+    workspace
+        Ground, ceiling and horizontal bounds (hard rows for every UAV); None: unbounded.
     """
 
     def __init__(
@@ -98,6 +105,7 @@ class SwarmController:
         problem_hook: Callable[[MPCProblem, dict[str, Any]], None] | None = None,
         workers: int = 1,
         faults: FaultSettings | None = None,
+        workspace: Workspace | None = None,
     ) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ConfigurationError(f"must be an integer >= 1, got {workers!r}", "workers")
@@ -112,6 +120,11 @@ class SwarmController:
         self.solver = solver
         self.dt = float(dt)
         self.seed = int(seed)
+        self.workspace = workspace
+        #: the scenario's model (the true dynamics; the stale-plan margins are derived from it)
+        self.true_model = model
+        if self.faults is not None:  # with noise: tightened model and R^p (faults.py)
+            self.model, self.settings = self.faults.controller_view(model, settings, self.dt)
         self._uavs: dict[int, UAVController] = {}
 
     def reset(self) -> None:
@@ -138,6 +151,7 @@ class SwarmController:
                 solver=self.solver,
                 dt=self.dt,
                 seed=self.seed,
+                workspace=self.workspace,
             )
             self._uavs[i] = ctrl
         ctrl.problem_hook = self.problem_hook
@@ -216,7 +230,8 @@ class SwarmController:
         """One step over a faulty channel (see the class docstring)."""
         n = len(states)
         if self.channel is None or self.channel.n_uav != n:
-            self.channel = Channel(self.faults, n)  # type: ignore[arg-type]
+            rule = self.faults.margin_rule(self.true_model, self.dt)  # type: ignore[union-attr]
+            self.channel = Channel(self.faults, n, margins=rule)  # type: ignore[arg-type]
         ch = self.channel
         seen = ch.measure(k, states, self.model.position_indices)
         claims = [
@@ -224,15 +239,27 @@ class SwarmController:
         ]
         ranks = agree_priorities(claims)
         records: list[UAVRecord | None] = [None] * n
+        held = self.faults.margin_growth == "held"  # type: ignore[union-attr]
+        ix, iy, iz = self.model.position_indices
+        # every UAV's position at k + 1: fixed by its (measured) state at k (eq. 3)
+        own_next = np.array(
+            [self.model.step_batch(x, self.model.hold_control(x), self.dt) for x in seen]
+        )[:, [ix, iy, iz]]
+        base = 2.0 * self.settings.protection_radius
         for i, rank in ranks.items():
             ch.deliver(k)
             nbs = []
             for j, rj in ranks.items():
                 if rj >= rank:
                     break
-                q = ch.plan_for(k, i, j, ctrls[i].max_horizon)
-                if q is not None:
-                    nbs.append(NeighbourPlan(uav_id=j, positions=q, priority=rj))
+                got = ch.received(k, i, j, ctrls[i].max_horizon)
+                if got is not None:  # kept 2 R^p + margin away (stale plan, noise)
+                    margin = got.margin
+                    if held:
+                        margin = held_margin(margin, own_next[i], got.positions[1], base)
+                    nbs.append(
+                        NeighbourPlan(uav_id=j, positions=got.positions, priority=rj, margin=margin)
+                    )
             rec = ctrls[i].step(k, seen[i], reference[i], nbs, priority=rank)
             records[i] = rec
             ch.broadcast(k, i, ctrls[i].neighbour_plan(rec).positions)

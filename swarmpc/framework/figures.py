@@ -29,6 +29,7 @@ import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.lazy import require
+from swarmpc.framework.workspace import KEYS as WORKSPACE_KEYS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -61,10 +62,10 @@ __all__ = [
 
 TRAJECTORY_COLUMNS = (
     "t,uav,x,y,z,v,psi,lambda,v_cmd,psi_cmd,z_cmd,x_ref,y_ref,z_ref,psi_ref,"
-    "horizon,priority,solver,status,cost,violation,solve_time_s"
+    "horizon,priority,solver,status,safety,cost,violation,solve_time_s"
 ).split(",")
 LEADER_COLUMNS = ("t", "x", "y", "z", "v", "psi", "lambda")
-_TEXT_COLUMNS = ("uav", "solver", "status")
+_TEXT_COLUMNS = ("uav", "solver", "status", "safety")
 #: UAV1..UAV6 as in the paper; further UAVs cycle through the extra colours
 UAV_COLOURS = ("purple", "tab:cyan", "blue", "red", "green", "magenta")
 _EXTRA_COLOURS = ("tab:orange", "tab:brown", "tab:olive", "tab:pink", "black", "tab:gray")
@@ -87,6 +88,10 @@ _MODEL_DEFAULTS = {
     "dlambda_max_mps2": 4.0,
 }
 _MPC_DEFAULTS = {"horizon_long": 6, "horizon_short": 4, "protection_radius": 2.0}
+#: the bounds of :attr:`ScenarioInfo.workspace` without a ``[workspace]`` section
+WORKSPACE_UNBOUNDED = (-math.inf, math.inf, -math.inf, math.inf, -math.inf, math.inf)
+#: how the workspace bounds are drawn (ground and ceiling lines, horizontal box)
+WORKSPACE_STYLE: dict[str, Any] = {"color": "saddlebrown", "linestyle": "-", "linewidth": 1.6}
 
 
 # --------------------------------------------------------------------------- loaded data
@@ -97,7 +102,11 @@ class ObstacleSpec:
     """Geometry of one ``[[obstacles]]`` table, as needed for drawing (SI units).
 
     ``z`` is the centre (sphere) or base (hemisphere) altitude; ``height`` is a cylinder's
-    height (``inf`` for a thunderstorm). Plugin kinds keep whichever keys they share.
+    height (``inf`` for a thunderstorm). Plugin kinds keep whichever keys they share. Boxes
+    and walls are drawn from their solid ``pieces``, each ``(x, y, a, b, yaw, z_min, z_max)``
+    (a rectangle of half widths a, b around (x, y), turned by yaw (rad, measured like psi),
+    from z_min to z_max); their ``x``, ``y``, ``radius`` and ``height`` are the centre, the
+    circumscribed radius and the top of the pieces.
     """
 
     kind: str
@@ -109,6 +118,8 @@ class ObstacleSpec:
     height: float = math.inf
     #: constant velocity (m/s) of a moving obstacle; the geometry above is the one at t = 0
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: solid pieces of a box or wall (see above); empty for the other kinds
+    pieces: tuple[tuple[float, ...], ...] = ()
 
     @property
     def moving(self) -> bool:
@@ -117,7 +128,13 @@ class ObstacleSpec:
     def at(self, t: float) -> ObstacleSpec:
         """The obstacle at time ``t`` (s)."""
         vx, vy, vz = self.velocity
-        return dataclasses.replace(self, x=self.x + vx * t, y=self.y + vy * t, z=self.z + vz * t)
+        pieces = tuple(
+            (px + vx * t, py + vy * t, a, b, yaw, z0 + vz * t, z1 + vz * t)
+            for px, py, a, b, yaw, z0, z1 in self.pieces
+        )
+        return dataclasses.replace(
+            self, x=self.x + vx * t, y=self.y + vy * t, z=self.z + vz * t, pieces=pieces
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,6 +163,8 @@ class ScenarioInfo:
     horizon_long: int
     horizon_short: int
     protection_radius: float
+    #: ``[workspace]`` bounds ``(x_min, x_max, y_min, y_max, z_min, z_max)`` (m; inf: none)
+    workspace: tuple[float, ...] = WORKSPACE_UNBOUNDED
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,6 +249,60 @@ def _tracks(path: Path, columns: dict[str, list[str]], key: str | None) -> dict[
     return out
 
 
+def _workspace_bounds(table: Any) -> tuple[float, ...]:
+    """``[workspace]`` as 6 floats in :data:`WORKSPACE_KEYS` order (a missing side: inf)."""
+    if not isinstance(table, Mapping):
+        return WORKSPACE_UNBOUNDED
+    return tuple(
+        float(table.get(key, default))
+        for key, default in zip(WORKSPACE_KEYS, WORKSPACE_UNBOUNDED, strict=True)
+    )
+
+
+#: obstacle kinds drawn from their solid pieces: kind -> "module:Class" with drawing_pieces()
+PIECE_KINDS = {"box": "swarmpc.obstacles.box:Box", "wall": "swarmpc.obstacles.wall:Wall"}
+
+
+def _with_pieces(spec: ObstacleSpec, row: Any, index: int) -> ObstacleSpec:
+    """A box's or wall's spec with its solid pieces (unchanged for other kinds, or when the
+    table does not build: the figures do not validate)."""
+    import importlib
+
+    target = PIECE_KINDS.get(spec.kind)
+    if target is None or not isinstance(row, Mapping):
+        return spec
+    module, cls_name = target.split(":")
+    cls = getattr(importlib.import_module(module), cls_name)
+    table = {k: v for k, v in row.items() if k != "velocity_mps"}
+    try:
+        pieces = cls.from_config(table, f"obstacles[{index}]").drawing_pieces()
+    except (ConfigurationError, TypeError, ValueError):
+        return spec
+    corners = np.concatenate([_piece_corners(pc) for pc in pieces])
+    centre = corners.mean(axis=0)
+    radius = float(np.max(np.linalg.norm(corners - centre, axis=1)))
+    return dataclasses.replace(
+        spec,
+        x=float(centre[0]),
+        y=float(centre[1]),
+        z=min(pc[5] for pc in pieces),
+        radius=radius,
+        height=max(pc[6] for pc in pieces),
+        pieces=tuple(tuple(float(v) for v in pc) for pc in pieces),
+    )
+
+
+def _piece_corners(piece: Sequence[float]) -> np.ndarray:
+    """Footprint corners (4, 2) (m) of a piece ``(x, y, a, b, yaw, z_min, z_max)``."""
+    x, y, a, b, yaw = piece[:5]
+    ex = np.array([math.cos(yaw), -math.sin(yaw)])
+    ey = np.array([math.sin(yaw), math.cos(yaw)])
+    c = np.array([x, y])
+    return np.array(
+        [c + sa * a * ex + sb * b * ey for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    )
+
+
 def _scenario_info(path: Path) -> ScenarioInfo:
     """Parse ``scenario.toml`` with tomllib (no validation beyond what drawing needs)."""
     if not path.is_file():
@@ -258,6 +331,7 @@ def _scenario_info(path: Path) -> ScenarioInfo:
                 velocity=tuple(float(v) for v in row.get("velocity_mps", (0.0, 0.0, 0.0))),
             )
         )
+        obstacles[-1] = _with_pieces(obstacles[-1], row, i)
     limits = Limits(
         v_min=float(model["v_min_mps"]),
         v_max=float(model["v_max_mps"]),
@@ -277,6 +351,7 @@ def _scenario_info(path: Path) -> ScenarioInfo:
         horizon_long=int(mpc["horizon_long"]),
         horizon_short=int(mpc["horizon_short"]),
         protection_radius=float(mpc["protection_radius"]),
+        workspace=_workspace_bounds(raw.get("workspace", {})),
     )
 
 
@@ -447,6 +522,10 @@ def _obstacle_style(obstacle: ObstacleSpec) -> tuple[str, dict[str, Any]]:
         return "hemisphere (air defence)", {"facecolor": "orange", "edgecolor": "darkorange"}
     if obstacle.kind == "sphere":
         return "sphere (early warning)", {"facecolor": "khaki", "edgecolor": "goldenrod"}
+    if obstacle.kind == "box":
+        return "box (building)", {"facecolor": "rosybrown", "edgecolor": "saddlebrown"}
+    if obstacle.kind == "wall":
+        return "wall (openings: gaps)", {"facecolor": "slategray", "edgecolor": "black"}
     return f"{obstacle.kind}", {"facecolor": "lightgrey", "edgecolor": "dimgrey"}
 
 
@@ -498,23 +577,106 @@ def _snapshot_indices(t: np.ndarray) -> list[int]:
     return list(dict.fromkeys(idx))
 
 
+def _finite(values: Sequence[float]) -> list[float]:
+    return [v for v in values if math.isfinite(v)]
+
+
+def _draw_workspace_top(ax: Any, result: Result) -> None:
+    """The horizontal workspace bounds on the top view: a box when all four sides are finite,
+    else a line per finite side."""
+    from matplotlib.patches import Rectangle
+
+    x0, x1, y0, y1 = result.scenario.workspace[:4]
+    if not _finite((x0, x1, y0, y1)):
+        return
+    label = "workspace bounds"
+    if len(_finite((x0, x1, y0, y1))) == 4:
+        ax.add_patch(
+            Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, label=label, **WORKSPACE_STYLE)
+        )
+        return
+    for v in _finite((x0, x1)):
+        ax.axvline(v, label=label, **WORKSPACE_STYLE)
+        label = "_nolegend_"
+    for v in _finite((y0, y1)):
+        ax.axhline(v, label=label, **WORKSPACE_STYLE)
+        label = "_nolegend_"
+
+
+def _workspace_z_range(result: Result, lo: float, hi: float) -> tuple[float, float]:
+    """The altitude range ``(lo, hi)`` (m) of a figure widened to show the ground and ceiling."""
+    z_min, z_max = result.scenario.workspace[4:]
+    if math.isfinite(z_min):
+        lo = min(lo, z_min - 5.0)
+    if math.isfinite(z_max):
+        hi = max(hi, z_max + 5.0)
+    return lo, hi
+
+
+def _draw_workspace_section(ax: Any, result: Result, lo: float, hi: float) -> None:
+    """The ground and the ceiling on an altitude axis shown over [lo, hi] (m): solid lines,
+    the space beyond them shaded, and dotted lines at R^p inside them."""
+    z_min, z_max = result.scenario.workspace[4:]
+    rp = result.scenario.protection_radius
+    margin = "R^p from the ground / ceiling"
+    for z, beyond, inner, name in (
+        (z_min, lo, z_min + rp, "ground"),
+        (z_max, hi, z_max - rp, "ceiling"),
+    ):
+        if not math.isfinite(z):
+            continue
+        key = "z_min_m" if name == "ground" else "z_max_m"
+        ax.axhline(z, label=f"{name} (workspace.{key})", **WORKSPACE_STYLE)
+        ax.axhspan(min(beyond, z), max(beyond, z), color=WORKSPACE_STYLE["color"], alpha=0.15, lw=0)
+        ax.axhline(inner, color=WORKSPACE_STYLE["color"], ls=":", lw=1.0, label=margin)
+        margin = "_nolegend_"
+
+
+def _draw_workspace_3d(ax: Any, result: Result) -> None:
+    """The ground and the ceiling as translucent planes over the x-y extent of a 3-D axes
+    (those inside its altitude range)."""
+    z_lo, z_hi = ax.get_zlim()
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    xs, ys = np.meshgrid([x0, x1], [y0, y1])
+    for z in _finite(result.scenario.workspace[4:]):
+        if z_lo <= z <= z_hi:
+            ax.plot_surface(xs, ys, np.full_like(xs, z), color=WORKSPACE_STYLE["color"], alpha=0.12)
+    ax.set_xlim(x0, x1)  # the planes span the axes exactly: keep their limits
+    ax.set_ylim(y0, y1)
+    ax.set_zlim(z_lo, z_hi)
+
+
+def _add_footprint(ax: Any, o: ObstacleSpec, alpha: float) -> None:
+    """An obstacle's footprint on the top view: its circle, or its pieces as turned
+    rectangles. A wall's pieces that do not span its full height (the sills and lintels of
+    its openings) are drawn faint with dashed edges: the openings show as gaps in the wall."""
+    from matplotlib.patches import Circle, Polygon
+
+    style = _obstacle_style(o)[1]
+    if not o.pieces:
+        ax.add_patch(Circle((o.x, o.y), o.radius, alpha=alpha, **style))
+        return
+    for piece in o.pieces:
+        full = piece[5] <= o.z and piece[6] >= o.height
+        kw = dict(style) if full else {**style, "linestyle": "--", "fill": False}
+        ax.add_patch(Polygon(_piece_corners(piece), closed=True, alpha=alpha, **kw))
+
+
 def plot_top_view(result: Result) -> Any:
     """Fig. 9: x-y trajectories, obstacles to scale, formation snapshots every 6 s."""
-    from matplotlib.patches import Circle
-
     fig = _figure((9.0, 7.0))
     ax = fig.add_subplot()
     obstacles = _drawable(result)
     n = min(len(tr.t) for tr in result.uavs)
     snaps = list(_snapshot_indices(result.uavs[0].t[:n]))
     for o in obstacles:
-        ax.add_patch(Circle((o.x, o.y), o.radius, alpha=0.5, **_obstacle_style(o)[1]))
+        _add_footprint(ax, o, 0.5)
         _label(ax, o.x, o.y, o.name + (" (t = 0)" if o.moving else ""), va="center")
         if o.moving:  # where it is at every formation snapshot (issue 7: moving obstacles)
             for k in snaps[1:]:
                 t = float(result.uavs[0].t[k])
                 m = o.at(t)
-                ax.add_patch(Circle((m.x, m.y), o.radius, alpha=0.15, **_obstacle_style(o)[1]))
+                _add_footprint(ax, m, 0.15)
                 _label(ax, m.x, m.y, f"{t:g} s", va="center")
     lead = result.leader
     ax.plot(lead["x"], lead["y"], label="virtual leader", **LEADER_STYLE)
@@ -527,6 +689,7 @@ def plot_top_view(result: Result) -> Any:
         ax.plot(xs + xs[:1], ys + ys[:1], "k--", lw=0.8)
         ax.scatter(xs, ys, c=[uav_colour(i) for i in range(len(xs))], s=14, zorder=3)
         _label(ax, max(xs), max(ys), f"{result.uavs[0].t[k]:g} s", va="bottom")
+    _draw_workspace_top(ax, result)
     handles, _ = ax.get_legend_handles_labels()
     ax.legend(handles=handles + _obstacle_legend(obstacles), fontsize=8, loc="best")
     ax.set_aspect("equal", adjustable="datalim")
@@ -536,6 +699,43 @@ def plot_top_view(result: Result) -> Any:
     ax.grid(alpha=0.3)
     _title(fig, result, f"Top view; formation (dashed) every {SNAPSHOT_PERIOD:g} s")
     return fig
+
+
+def _draw_pieces_section(
+    ax: Any,
+    o: ObstacleSpec,
+    s_lead: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    s_star: float,
+    top: float,
+) -> float:
+    """A box's or wall's pieces on the section view: each piece's extent along the leader's
+    track direction at ``s_star`` (m) and its altitudes; pieces the leader's path passes over
+    (a window's sill and lintel) opaque, the others faint. Returns the highest altitude."""
+    from matplotlib.patches import Rectangle
+
+    def at(s: np.ndarray | float) -> np.ndarray:
+        return np.stack([np.interp(s, s_lead, x), np.interp(s, s_lead, y)], axis=-1)
+
+    p = at(s_star)
+    tangent = at(s_star + 1.0) - at(s_star - 1.0)
+    tangent = tangent / max(float(np.linalg.norm(tangent)), 1e-12)
+    path = at(np.linspace(s_star - o.radius, s_star + o.radius, 4001))
+    style = _obstacle_style(o)[1]
+    peak = -math.inf
+    for piece in o.pieces:
+        u = (_piece_corners(piece) - p) @ tangent
+        ex = np.array([math.cos(piece[4]), -math.sin(piece[4])])
+        ey = np.array([math.sin(piece[4]), math.cos(piece[4])])
+        d = path - np.array(piece[:2])
+        over = np.any((np.abs(d @ ex) <= piece[2]) & (np.abs(d @ ey) <= piece[3]))
+        z0, z1 = piece[5], min(piece[6], top)
+        rect = Rectangle((s_star + u.min(), z0), float(np.ptp(u)), z1 - z0, lw=1, **style)
+        rect.set_alpha(0.45 if over else 0.12)
+        ax.add_patch(rect)
+        peak = max(peak, piece[6])
+    return float(peak)
 
 
 def plot_section_view(result: Result) -> Any:
@@ -563,6 +763,10 @@ def plot_section_view(result: Result) -> Any:
     tops = [_top(o) for o, _ in shown if math.isfinite(_top(o))]
     top = 1.15 * float(max([*zs, *tops])) + 5.0
     for o, s_star in shown:
+        if o.pieces:
+            peak = _draw_pieces_section(ax, o, s_lead, lead["x"], lead["y"], s_star, top)
+            _label(ax, s_star, peak if peak < top else 0.9 * top, o.name, va="bottom")
+            continue
         u = np.linspace(-o.radius, o.radius, 101)
         low, up = _silhouette(o, u)
         ax.fill_between(
@@ -570,11 +774,13 @@ def plot_section_view(result: Result) -> Any:
         )
         peak = float(np.max(up))
         _label(ax, s_star, peak if peak < top else 0.9 * top, o.name, va="bottom")
+    zmin = min(float(np.nanmin(tr["z"])) for tr in (*result.uavs, lead))
+    z_lo, z_hi = _workspace_z_range(result, min(0.0, zmin - 5.0), top)
+    _draw_workspace_section(ax, result, z_lo, z_hi)
     handles, _ = ax.get_legend_handles_labels()
     legend = handles + _obstacle_legend([o for o, _ in shown])
     fig.legend(handles=legend, fontsize=8, loc="outside right upper")
-    zmin = min(float(np.nanmin(tr["z"])) for tr in (*result.uavs, lead))
-    ax.set_ylim(min(0.0, zmin - 5.0), top)
+    ax.set_ylim(z_lo, z_hi)
     ax.set_xlabel("along-track distance (m)  (UAVs: their own; obstacles: the leader's)")
     ax.set_ylabel("altitude z (m)")
     ax.grid(alpha=0.3)
@@ -587,8 +793,33 @@ def _surface(ax: Any, o: ObstacleSpec, ztop: float) -> float:
     return surface_artist(ax, o, ztop)[1]
 
 
+def _pieces_artist(ax: Any, o: ObstacleSpec, ztop: float) -> tuple[Any, float]:
+    """A box's or wall's pieces as prisms (clipped at ``ztop``), one collection: (the
+    artist, its label height)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    faces = []
+    for piece in o.pieces:
+        c = _piece_corners(piece)
+        z0, z1 = piece[5], min(piece[6], ztop)
+        bottom = [(px, py, z0) for px, py in c]
+        roof = [(px, py, z1) for px, py in c]
+        faces += [bottom, roof]
+        faces += [[bottom[j], bottom[j - 1], roof[j - 1], roof[j]] for j in range(4)]
+    style = _obstacle_style(o)[1]
+    art = Poly3DCollection(
+        faces, facecolor=style["facecolor"], alpha=0.35, lw=0.3, edgecolor="grey"
+    )
+    ax.add_collection3d(art)
+    pts = np.array([v for face in faces for v in face])
+    ax.auto_scale_xyz(pts[:, 0], pts[:, 1], pts[:, 2], had_data=True)  # collections do not
+    return art, min(o.height, ztop)
+
+
 def surface_artist(ax: Any, o: ObstacleSpec, ztop: float) -> tuple[Any, float]:
     """Draw an obstacle's surface on a 3-D axes: (the surface artist, its label height)."""
+    if o.pieces:
+        return _pieces_artist(ax, o, ztop)
     theta = np.linspace(0.0, 2.0 * np.pi, 36)
     if o.kind in ("hemisphere", "sphere"):
         lo = 0.0 if o.kind == "hemisphere" else -np.pi / 2
@@ -629,11 +860,13 @@ def plot_view_3d(result: Result) -> Any:
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     zmin = min([0.0, *(float(np.nanmin(tr["z"])) for tr in (*result.uavs, lead))])
+    zmin = _workspace_z_range(result, zmin, ztop)[0]
     ax.set_zlim(zmin, ztop)
     ax.set_box_aspect((x1 - x0, y1 - y0, max(ztop - zmin, 0.3 * max(x1 - x0, y1 - y0))))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
+    _draw_workspace_3d(ax, result)
     _title(fig, result, f"3-D view (unbounded obstacles clipped at {ztop:.0f} m)")
     return fig
 

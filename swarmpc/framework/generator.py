@@ -23,7 +23,7 @@ World frame and leader
     An explicit ``turn_deg`` outside these limits is refused.
 
 Formation (Table 4 format, leader body frame: x right, y ahead, z up; eq. 6)
-    N slots, all at the leader's altitude (``z_rd = 0``), on one of two lattices of pitch
+    N slots, all at the leader's altitude (``z_rd = 0``), on one of three lattices of pitch
     ``s = slot_spacing_m`` (default 10 m):
 
     * ``"wedge"``: a filled triangle with its apex on the leader, rows behind it; row ``r``
@@ -32,6 +32,10 @@ Formation (Table 4 format, leader body frame: x right, y ahead, z up; eq. 6)
       slots is at least ``s`` apart). The last row is filled from its centre outwards.
     * ``"grid"``: ``c = ceil(sqrt(N))`` columns at ``x = (j - (c - 1) / 2) s`` and rows at
       ``y = -i s`` (front row through the leader); the last row is centred.
+    * ``"ring"``: concentric rings around the leader, ring ``j`` at radius ``j s`` holding up
+      to ``6 j`` slots spread evenly from ahead (``2 j s sin(pi / (6 j)) >= s``: every pair
+      is at least ``s`` apart), inner rings first; N = 1 is the leader's position. Six UAVs
+      make the hexagon of radius s.
 
     ``shapes`` (default ``("wedge", "grid")``) lists one lattice per phase; the mission is cut
     into equal phases (boundaries rounded to whole samples), so the default reconfigures at
@@ -102,6 +106,11 @@ Randomness
     ``0 <= seed < 2**63``. Bad arguments raise :class:`ConfigurationError` naming the
     argument (the CLI prints it as one line with the option's name and exits with code 2).
 
+Shared pieces
+    The lattices, the slot reassignment, the UAV placement, the corridor and start rules and
+    the rejection sampling live in :mod:`swarmpc.framework.courses.layout`; they also build
+    the course families of :mod:`swarmpc.framework.courses`.
+
 Examples
 --------
 >>> from swarmpc.framework.generator import generate_scenario_text
@@ -111,16 +120,34 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
+from swarmpc.framework.courses.layout import (
+    LATTICES,
+    MAX_PLACEMENT_ATTEMPTS,
+    Corridor,
+    check_count,
+    check_duration,
+    check_finite,
+    check_names,
+    check_pair,
+    check_start_geometry,
+    default_model,
+    formation_phases,
+    lattice_offsets,
+    leader_table,
+    make_params,
+    place_by_rejection,
+    place_uavs,
+    set_field,
+    virtual_leader,
+)
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.formation import desired_positions
-from swarmpc.framework.leader import LeaderSegment, VirtualLeader
+from swarmpc.framework.leader import VirtualLeader
 from swarmpc.framework.settings import MPCSettings
 
 __all__ = [
@@ -138,21 +165,13 @@ __all__ = [
 MAX_UAVS = 1000
 #: largest obstacle field the generator builds
 MAX_OBSTACLES = 200
-#: lattices of the formation phases
-LATTICES = ("wedge", "grid")
 #: obstacle kinds the generator draws from (``infinite_cylinder``: a cylinder, height inf)
 OBSTACLE_KINDS = ("sphere", "cylinder", "infinite_cylinder", "hemisphere")
-#: draws per obstacle before the generator gives up
-MAX_PLACEMENT_ATTEMPTS = 2000
-#: spacing (m) of the points on which the corridor rule is checked
-PATH_CHECK_STEP_M = 0.25
 #: share of the speed headroom a turn may use at the outermost slot
 TURN_SPEED_FRACTION = 0.5
 #: share of the model's yaw-rate limit the leader's turn may use
 TURN_RATE_FRACTION = 0.5
-#: rounding of generated positions (m) and the separation it may cost (two points, m)
-_POS_DECIMALS = 3
-_ROUNDING_SLACK_M = 0.002
+#: rounding of generated sizes and centres (decimals of a metre)
 _SIZE_DECIMALS = 2
 
 
@@ -172,7 +191,7 @@ class GeneratorParams:
     separation_margin_m
         Required initial separation beyond 2 R^p (m), default 1.
     shapes
-        One lattice name per formation phase (``"wedge"``, ``"grid"``), default
+        One lattice name per formation phase (``"wedge"``, ``"grid"``, ``"ring"``), default
         ``("wedge", "grid")``.
     speed_mps, heading_deg, altitude_m
         Leader speed (m/s, default 10), initial yaw (deg, default 90, in [0, 360)), altitude
@@ -231,21 +250,21 @@ class GeneratorParams:
     def __post_init__(self) -> None:
         rp = MPCSettings().protection_radius
         for name in ("slot_spacing_m", "speed_mps", "altitude_m", "duration_s", "dt_s"):
-            _set(self, name, _finite(self, name, lo=0.0, strict=True))
+            set_field(self, name, check_finite(self, name, lo=0.0, strict=True))
         for name in ("jitter_m", "separation_margin_m", "corridor_margin_m", "max_turn_deg"):
-            _set(self, name, _finite(self, name, lo=0.0))
+            set_field(self, name, check_finite(self, name, lo=0.0))
         for name in ("leader_clearance_m", "start_clearance_m"):
-            _set(self, name, _finite(self, name, lo=rp, strict=True, why="R^p"))
-        heading = _finite(self, "heading_deg", lo=0.0)
+            set_field(self, name, check_finite(self, name, lo=rp, strict=True, why="R^p"))
+        heading = check_finite(self, "heading_deg", lo=0.0)
         if heading >= 360.0:
             raise ConfigurationError(f"must be in [0, 360) deg, got {heading!r}", "heading_deg")
-        _set(self, "heading_deg", heading)
+        set_field(self, "heading_deg", heading)
         if self.turn_deg is not None:
-            _set(self, "turn_deg", _finite(self, "turn_deg"))
+            set_field(self, "turn_deg", check_finite(self, "turn_deg"))
         if self.obstacle_gap_m is not None:
-            _set(self, "obstacle_gap_m", _finite(self, "obstacle_gap_m", lo=0.0))
+            set_field(self, "obstacle_gap_m", check_finite(self, "obstacle_gap_m", lo=0.0))
         for name in ("turn_window", "obstacle_track"):
-            _set(self, name, _pair(self, name, 0.0, 1.0))
+            set_field(self, name, check_pair(self, name, 0.0, 1.0))
         for name in (
             "sphere_radius_m",
             "cylinder_radius_m",
@@ -253,205 +272,33 @@ class GeneratorParams:
             "infinite_cylinder_radius_m",
             "hemisphere_radius_m",
         ):
-            _set(self, name, _pair(self, name, 0.0, math.inf, strict_lo=True))
-        _set(self, "shapes", _names(self, "shapes", LATTICES))
-        _set(self, "obstacle_kinds", _names(self, "obstacle_kinds", OBSTACLE_KINDS))
+            set_field(self, name, check_pair(self, name, 0.0, math.inf, strict_lo=True))
+        set_field(self, "shapes", check_names(self, "shapes", LATTICES))
+        set_field(self, "obstacle_kinds", check_names(self, "obstacle_kinds", OBSTACLE_KINDS))
         self._check_consistency(rp)
 
     def _check_consistency(self, rp: float) -> None:
-        steps = self.duration_s / self.dt_s
-        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        check_duration(self, self.duration_s)
+        steps = round(self.duration_s / self.dt_s)
+        if len(self.shapes) > steps:
             raise ConfigurationError(
-                f"must be a multiple of dt_s={self.dt_s!r} s, got {self.duration_s!r}",
-                "duration_s",
+                f"at most one phase per sample ({steps}), got {len(self.shapes)}", "shapes"
             )
-        if len(self.shapes) > round(steps):
-            raise ConfigurationError(
-                f"at most one phase per sample ({round(steps)}), got {len(self.shapes)}", "shapes"
-            )
-        need = 2 * rp + self.separation_margin_m
-        have = self.slot_spacing_m - 2 * self.jitter_m - _ROUNDING_SLACK_M
-        if have < need:
-            raise ConfigurationError(
-                f"slot_spacing_m - 2 jitter_m - 0.002 must be >= 2 R^p + separation_margin_m "
-                f"= {need:g} m so that UAVs start apart, got {have:g} m "
-                f"(slot_spacing_m={self.slot_spacing_m:g}, jitter_m={self.jitter_m:g})",
-                "slot_spacing_m",
-            )
-        if self.altitude_m - self.jitter_m <= rp:
-            raise ConfigurationError(
-                f"altitude_m - jitter_m must exceed R^p = {rp:g} m (no UAV starts in the "
-                f"ground), got altitude_m={self.altitude_m:g}",
-                "altitude_m",
-            )
-        model = _default_model()
-        if not model.v_min <= self.speed_mps <= model.v_max:
-            raise ConfigurationError(
-                f"must be inside the model's speed bounds [{model.v_min:g}, {model.v_max:g}] "
-                f"m/s, got {self.speed_mps!r}",
-                "speed_mps",
-            )
-
-
-def _set(obj: Any, name: str, value: Any) -> None:
-    object.__setattr__(obj, name, value)
-
-
-def _finite(
-    obj: Any, name: str, lo: float | None = None, strict: bool = False, why: str | None = None
-) -> float:
-    v = getattr(obj, name)
-    ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
-    if ok and lo is not None:
-        ok = v > lo if strict else v >= lo
-    if not ok:
-        bound = "" if lo is None else f" {'>' if strict else '>='} {lo:g}"
-        if why:
-            bound += f" ({why})"
-        raise ConfigurationError(f"must be a finite number{bound}, got {v!r}", name)
-    return float(v)
-
-
-def _pair(obj: Any, name: str, lo: float, hi: float, strict_lo: bool = False) -> tuple:
-    v = getattr(obj, name)
-    rng = f"({lo:g} < low" if strict_lo else f"({lo:g} <= low"
-    rng += " <= high)" if math.isinf(hi) else f" <= high <= {hi:g})"
-    try:
-        a, b = (float(x) for x in v)
-        ok = all(not isinstance(x, bool) for x in v)
-    except (TypeError, ValueError):
-        ok = False
-    if ok:
-        ok = (a > lo if strict_lo else a >= lo) and a <= b <= hi and math.isfinite(b)
-    if not ok:
-        raise ConfigurationError(f"must be a pair (low, high) {rng}, got {v!r}", name)
-    return (a, b)
-
-
-def _names(obj: Any, name: str, allowed: Sequence[str]) -> tuple[str, ...]:
-    v = getattr(obj, name)
-    items = (v,) if isinstance(v, str) else tuple(v)
-    if not items:
-        raise ConfigurationError(f"must name at least one of {', '.join(allowed)}", name)
-    for item in items:
-        if item not in allowed:
-            close = difflib.get_close_matches(str(item), allowed, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ConfigurationError(
-                f"unknown entry {item!r} (allowed: {', '.join(allowed)}){hint}", name
-            )
-    return items
-
-
-def _default_model() -> Any:
-    from swarmpc.framework import registry
-    from swarmpc.framework.scenario import DEFAULT_MODEL
-
-    return registry.models.get(DEFAULT_MODEL)()
-
-
-def _params(params: Mapping[str, Any]) -> GeneratorParams:
-    fields = [f.name for f in dataclasses.fields(GeneratorParams)]
-    for key in params:
-        if key not in fields:
-            close = difflib.get_close_matches(key, fields, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ConfigurationError(f"unknown generator parameter{hint}", key)
-    return GeneratorParams(**params)
-
-
-def _count(value: Any, name: str, lo: int, hi: int, hi_text: str | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-        raise ConfigurationError(
-            f"must be an integer in [{lo}, {hi_text or hi}], got {value!r}", name
-        )
-    return int(value)
+        check_start_geometry(self, rp)
 
 
 # --------------------------------------------------------------------------- formation
 
 
-def _centred(n: int, width: int) -> list[int]:
-    """``n`` of the ``width`` positions of a row, the most central first, returned in order."""
-    order = sorted(range(width), key=lambda j: (abs(2 * j - (width - 1)), j))
-    return sorted(order[:n])
-
-
-def _wedge(n: int, s: float) -> np.ndarray:
-    pitch = math.ceil(s * math.sqrt(3.0) / 2.0 * 1000.0) / 1000.0
-    rows = []
-    r = 0
-    while len(rows) < n:
-        for j in _centred(min(r + 1, n - len(rows)), r + 1):
-            rows.append((round((j - r / 2) * s, 6), round(-r * pitch, 6), 0.0))
-        r += 1
-    return np.array(rows, dtype=float)
-
-
-def _grid(n: int, s: float) -> np.ndarray:
-    cols = math.ceil(math.sqrt(n))
-    rows = []
-    i = 0
-    while len(rows) < n:
-        for j in _centred(min(cols, n - len(rows)), cols):
-            rows.append((round((j - (cols - 1) / 2) * s, 6), round(-i * s, 6), 0.0))
-        i += 1
-    return np.array(rows, dtype=float)
-
-
-def lattice_offsets(shape: str, n: int, spacing: float) -> np.ndarray:
-    """Body-frame slot offsets of a lattice (see the module docstring).
-
-    Parameters
-    ----------
-    shape
-        ``"wedge"`` or ``"grid"``.
-    n
-        Number of slots, >= 1.
-    spacing
-        Pitch s (m), > 0; every pair of slots is at least ``spacing`` apart.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape (n, 3): ``(x_rd, y_rd, z_rd)`` (m), x right, y ahead, z up (eq. 6), in lattice
-        order (front row first, left to right).
-    """
-    if shape not in LATTICES:
-        raise ConfigurationError(f"unknown lattice {shape!r} (allowed: {', '.join(LATTICES)})")
-    return _wedge(n, spacing) if shape == "wedge" else _grid(n, spacing)
-
-
-def _assign(prev: np.ndarray, slots: np.ndarray) -> np.ndarray:
-    """``slots`` reordered so that row i is UAV i's slot: least summed squared displacement."""
-    from scipy.optimize import linear_sum_assignment
-
-    cost = ((prev[:, None, :] - slots[None, :, :]) ** 2).sum(axis=-1)
-    rows, cols = linear_sum_assignment(cost)
-    out = np.empty_like(slots)
-    out[rows] = slots[cols]
-    return out
-
-
 def _formation(n: int, p: GeneratorParams, n_steps: int) -> list[dict[str, Any]]:
-    phases = []
-    prev = None
     n_ph = len(p.shapes)
-    for i, shape in enumerate(p.shapes):
-        slots = lattice_offsets(shape, n, p.slot_spacing_m)
-        if prev is not None:
-            slots = _assign(prev, slots)
-        prev = slots
-        phases.append(
-            {
-                "t_start_s": round(i * n_steps / n_ph) * p.dt_s,
-                "t_end_s": round((i + 1) * n_steps / n_ph) * p.dt_s,
-                "shape": shape,
-                "offsets_m": slots.tolist(),
-            }
-        )
-    phases[-1]["t_end_s"] = p.duration_s
-    return phases
+    bounds = [round(i * n_steps / n_ph) * p.dt_s for i in range(n_ph)] + [p.duration_s]
+    return formation_phases(
+        [
+            (bounds[i], bounds[i + 1], shape, lattice_offsets(shape, n, p.slot_spacing_m))
+            for i, shape in enumerate(p.shapes)
+        ]
+    )
 
 
 # --------------------------------------------------------------------------- leader
@@ -470,7 +317,7 @@ def _turn_window(p: GeneratorParams, n_steps: int) -> tuple[float, float]:
 
 def _turn_limits(p: GeneratorParams, r_max: float, window_s: float) -> tuple[float, float]:
     """Allowed turn range (deg): rate caps of the module docstring and the yaw bounds."""
-    model = _default_model()
+    model = default_model()
     rate = TURN_RATE_FRACTION * model.dpsi_max
     if r_max > 0.0:
         headroom = min(model.v_max - p.speed_mps, p.speed_mps - model.v_min)
@@ -499,80 +346,15 @@ def _leader(
                 "turn_deg",
             )
     rate = round(turn / (t1 - t0), 9)
-
-    def seg(a: float, b: float, yaw_rate: float) -> dict[str, float]:
-        return {
-            "t_start_s": a,
-            "t_end_s": b,
-            "v_mps": p.speed_mps,
-            "yaw_rate_degps": yaw_rate,
-            "climb_rate_mps": 0.0,
-        }
-
-    return {
-        "x_m": 0.0,
-        "y_m": 0.0,
-        "z_m": p.altitude_m,
-        "v_mps": p.speed_mps,
-        "psi_deg": p.heading_deg,
-        "lambda_mps": 0.0,
-        "segments": [seg(0.0, t0, 0.0), seg(t0, t1, rate), seg(t1, p.duration_s, 0.0)],
-    }
-
-
-def _virtual_leader(table: Mapping[str, Any], dt: float) -> VirtualLeader:
-    """The leader exactly as :mod:`swarmpc.framework.scenario` builds it from ``table``."""
-    segs = [
-        LeaderSegment(
-            t_start=s["t_start_s"],
-            t_end=s["t_end_s"],
-            v=s["v_mps"],
-            yaw_rate=math.radians(s["yaw_rate_degps"]),
-            climb_rate=s["climb_rate_mps"],
-        )
-        for s in table["segments"]
-    ]
-    x0 = [table["x_m"], table["y_m"], table["v_mps"], math.radians(table["psi_deg"])]
-    return VirtualLeader(np.array([*x0, table["z_m"], table["lambda_mps"]]), segs, dt)
-
-
-def _path_points(leader: VirtualLeader, n_steps: int) -> np.ndarray:
-    """Points (m, shape (P, 3)) at most PATH_CHECK_STEP_M apart on the leader's sampled path."""
-    pos = leader.states(n_steps + 1)[:, [0, 1, 4]]
-    chord = float(np.max(np.linalg.norm(np.diff(pos, axis=0), axis=1), initial=0.0))
-    m = max(1, math.ceil(chord / PATH_CHECK_STEP_M))
-    u = np.arange(m) / m
-    pts = pos[:-1, None, :] + u[None, :, None] * np.diff(pos, axis=0)[:, None, :]
-    return np.concatenate([pts.reshape(-1, 3), pos[-1:]], axis=0)
+    return leader_table(
+        p.speed_mps,
+        p.heading_deg,
+        p.altitude_m,
+        [(0.0, t0, 0.0), (t0, t1, rate), (t1, p.duration_s, 0.0)],
+    )
 
 
 # --------------------------------------------------------------------------- UAVs
-
-
-def _initial_uavs(
-    leader0: np.ndarray, slots: np.ndarray, p: GeneratorParams, rng: np.random.Generator
-) -> tuple[list[dict[str, Any]], np.ndarray]:
-    n = slots.shape[0]
-    world = desired_positions(leader0, slots)  # eq. 6 at t = 0, (n, 3)
-    rad = p.jitter_m * np.sqrt(rng.uniform(0.0, 1.0, n))
-    ang = rng.uniform(0.0, 2.0 * math.pi, n)
-    dz = rng.uniform(-p.jitter_m, p.jitter_m, n)
-    pos = world + np.stack([rad * np.cos(ang), rad * np.sin(ang), dz], axis=1)
-    pos = np.round(pos, _POS_DECIMALS) + 0.0  # + 0.0: no negative zeros in the file
-    width = len(str(n))
-    uavs = [
-        {
-            "name": f"UAV{i + 1:0{width}d}",
-            "x_m": float(pos[i, 0]),
-            "y_m": float(pos[i, 1]),
-            "z_m": float(pos[i, 2]),
-            "v_mps": p.speed_mps,
-            "psi_deg": p.heading_deg,
-            "lambda_mps": 0.0,
-        }
-        for i in range(n)
-    ]
-    return uavs, np.concatenate([pos, world], axis=0)
 
 
 # --------------------------------------------------------------------------- obstacles
@@ -610,16 +392,6 @@ def _draw_obstacle(
     return table
 
 
-def _footprint_clear(table: Mapping[str, Any], placed: Sequence[Mapping], gap: float | None):
-    if gap is None:
-        return True
-    for other in placed:
-        d = math.hypot(table["x_m"] - other["x_m"], table["y_m"] - other["y_m"])
-        if d - table["radius_m"] - other["radius_m"] < gap:
-            return False
-    return True
-
-
 _LABELS = {
     "sphere": "sphere",
     "cylinder": "cylinder",
@@ -637,32 +409,27 @@ def _obstacles(
     half_width: float,
     rng: np.random.Generator,
 ) -> list[dict[str, Any]]:
-    from swarmpc.framework import registry
+    corridor = Corridor(leader, n_steps, start_points, p.leader_clearance_m, p.start_clearance_m)
+    kinds: list[str] = []
 
-    path = _path_points(leader, n_steps)
-    need_path = p.leader_clearance_m + PATH_CHECK_STEP_M / 2
-    placed: list[dict[str, Any]] = []
-    for j in range(m):
-        kind = p.obstacle_kinds[int(rng.integers(len(p.obstacle_kinds)))]
-        for _ in range(MAX_PLACEMENT_ATTEMPTS):
-            table = _draw_obstacle(kind, p, leader, half_width, rng)
-            if not _footprint_clear(table, placed, p.obstacle_gap_m):
-                continue
-            obstacle = registry.obstacles.get(table["kind"]).from_config(table, "obstacles")
-            if float(np.min(obstacle.signed_distance(path))) < need_path:
-                continue
-            if float(np.min(obstacle.signed_distance(start_points))) < p.start_clearance_m:
-                continue
-            placed.append({"kind": table["kind"], "name": f"{_LABELS[kind]} {j + 1}", **table})
-            break
-        else:
-            raise ConfigurationError(
-                f"could not place obstacle {j + 1} of {m} ({kind}) by the corridor, start and "
-                f"gap rules in {MAX_PLACEMENT_ATTEMPTS} draws: the field is too crowded; use "
-                "fewer obstacles (or, from Python, a longer duration_s or smaller size ranges)",
-                "n_obstacles",
-            )
-    return placed
+    def drawer(j: int) -> Callable[[], dict[str, Any]]:
+        kinds.append(p.obstacle_kinds[int(rng.integers(len(p.obstacle_kinds)))])
+
+        def draw() -> dict[str, Any]:
+            table = _draw_obstacle(kinds[j], p, leader, half_width, rng)
+            return {"kind": table["kind"], "name": f"{_LABELS[kinds[j]]} {j + 1}", **table}
+
+        return draw
+
+    def refuse(j: int) -> ConfigurationError:
+        return ConfigurationError(
+            f"could not place obstacle {j + 1} of {m} ({kinds[j]}) by the corridor, start and "
+            f"gap rules in {MAX_PLACEMENT_ATTEMPTS} draws: the field is too crowded; use "
+            "fewer obstacles (or, from Python, a longer duration_s or smaller size ranges)",
+            "n_obstacles",
+        )
+
+    return place_by_rejection(m, drawer, corridor.with_gap(p.obstacle_gap_m), refuse)
 
 
 # --------------------------------------------------------------------------- public API
@@ -677,8 +444,10 @@ def _raw(n_uav: int, n_obstacles: int, seed: int, p: GeneratorParams) -> dict[st
     offsets = np.array([ph["offsets_m"] for ph in formation])  # (phases, n, 3)
     r_max = float(np.max(np.hypot(offsets[..., 0], offsets[..., 1])))
     leader_table = _leader(p, n_steps, r_max, rng_turn)
-    leader = _virtual_leader(leader_table, p.dt_s)
-    uavs, start_points = _initial_uavs(leader.initial, offsets[0], p, rng_jitter)
+    leader = virtual_leader(leader_table, p.dt_s)
+    uavs, start_points = place_uavs(
+        leader.initial, offsets[0], p.jitter_m, p.speed_mps, p.heading_deg, rng_jitter
+    )
     half_width = float(np.max(np.abs(offsets[..., 0]))) + p.corridor_margin_m
     obstacles = _obstacles(n_obstacles, p, leader, n_steps, start_points, half_width, rng_obst)
     name = f"generated-n{n_uav}-m{n_obstacles}-s{seed}"
@@ -706,10 +475,10 @@ def _build(
     """The validated :class:`~swarmpc.framework.scenario.Scenario` and the parameters."""
     from swarmpc.framework.scenario import scenario_from_dict
 
-    n = _count(n_uav, "n_uav", 1, MAX_UAVS)
-    m = _count(n_obstacles, "n_obstacles", 0, MAX_OBSTACLES)
-    s = _count(seed, "seed", 0, 2**63 - 1, "2**63 - 1")
-    p = _params(params)
+    n = check_count(n_uav, "n_uav", 1, MAX_UAVS)
+    m = check_count(n_obstacles, "n_obstacles", 0, MAX_OBSTACLES)
+    s = check_count(seed, "seed", 0, 2**63 - 1, "2**63 - 1")
+    p = make_params(GeneratorParams, params)
     return scenario_from_dict(_raw(n, m, s, p), "generated scenario"), p
 
 

@@ -1,7 +1,14 @@
-"""Metrics of a closed-loop run, computed from the recorded states with the one geometry."""
+"""Metrics of a closed-loop run, computed from the recorded states with the one geometry.
+
+The safety figures (collisions along the steps and at the samples, clearances, separations,
+protection-zone and workspace counts, Table 5) and the certificate are those of
+``swarmpc verify``: :func:`run_metrics` runs :func:`swarmpc.framework.verify.flight_checks` on
+the in-memory flight, so ``summary.json`` and the certificate of its directory cannot differ.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,8 +41,9 @@ def table5_violations(states: np.ndarray, model: Any, dt: float, tol: float = 1e
 def intrusion_growth(sd: np.ndarray, rp: float) -> np.ndarray:
     """How far (m) each sample after the start is deeper in a protection zone than allowed.
 
-    The paper's start lies inside jungle area 1's protection zone (READING.md), so the
-    allowed clearance is ``min(R^p, sd(0))``: positive values mean the intrusion grew.
+    The paper's start lies inside jungle area 1's protection zone (Table 2: UAV1 and UAV6 start
+    at z = 6 m, on the top face of the 6 m high jungle of Table 6), so the allowed clearance is
+    ``min(R^p, sd(0))``: positive values mean the intrusion grew.
     ``sd`` (..., K + 1, n_uav) signed distances over the samples; returns (..., K, n_uav).
     """
     return np.minimum(rp, sd[..., :1, :]) - sd[..., 1:, :]
@@ -118,32 +126,33 @@ def formation_gaps(run: Any, threshold: float = 1.0, min_samples: int = 2) -> li
 
 
 def run_metrics(run: Any) -> dict:
-    """The summary metrics of a run (all from the recorded states and the one geometry)."""
+    """The summary metrics of a run (all from the recorded states and the one geometry).
+
+    Parameters
+    ----------
+    run
+        A :class:`~swarmpc.framework.simulator.RunResult` (its first ``steps_done`` steps).
+
+    Returns
+    -------
+    dict
+        The safety figures of :func:`swarmpc.framework.verify.summary_figures` (``collisions``
+        counts the steps whose segment enters an obstacle, ``collisions_at_samples`` the
+        samples inside one; lengths in m), ``certificate``
+        (:func:`swarmpc.framework.verify.certificate_summary` of the flight checks), then the
+        formation errors (m), formation times, horizon switches, solve times (s), status and
+        fallback counts and the communication statistics. ``min_separation_m`` is inf for a
+        single UAV.
+    """
+    from swarmpc.framework.verify import certificate_summary, flight_checks, summary_figures
+
     sc = run.scenario
     K = run.steps_done
     st = run.states[: K + 1]
-    pos = st[..., [0, 1, 4]]
-    rp = sc.mpc.protection_radius
-    n = sc.n_uav
-    # separation
-    if n > 1:
-        d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
-        iu = np.triu_indices(n, 1)
-        pair = d[:, iu[0], iu[1]]
-        min_sep = float(pair.min())
-        sep_viol = int(np.sum(pair < 2 * rp - 1e-6))
-    else:
-        min_sep, sep_viol = float("inf"), 0
-    clear = {}
-    intrusions = 0
-    intrusions_after_start = 0
-    collisions = 0
-    for o in sc.obstacles:
-        sd = o.signed_distance_at(pos, run.times[: K + 1, None])  # moving obstacles: at t_k
-        clear[o.name] = float(sd.min())
-        intrusions += int(np.sum(sd < rp - 1e-6))
-        intrusions_after_start += int(np.sum(intrusion_growth(sd, rp) > 1e-6))
-        collisions += int(np.sum(sd < 0))
+    checks, recorded = flight_checks(sc, run.times[: K + 1], st, run.controls[:K])
+    safety = summary_figures(recorded)
+    if safety["min_separation_m"] is None:
+        safety["min_separation_m"] = float("inf")
     e_xy, e_z = formation_errors(run)
     st_t = run.solve_time[:K]
     statuses: dict[str, int] = {}
@@ -157,14 +166,9 @@ def run_metrics(run: Any) -> dict:
                 fallbacks[f] = fallbacks.get(f, 0) + 1
     switches = int(np.sum(np.diff(run.horizon[:K], axis=0) != 0)) if K > 1 else 0
     return {
-        "min_separation_m": min_sep,
-        "separation_violations": sep_viol,
-        "min_clearance_m": min(clear.values()) if clear else None,
-        "clearance_by_obstacle_m": clear,
-        "protection_zone_intrusions": intrusions,
-        "intrusion_growth_after_start": intrusions_after_start,
-        "collisions": collisions,
-        "table5_violations": table5_violations(st, sc.model, sc.dt),
+        "safety_layer": safety_layer_counts(run.safety[:K]),
+        **safety,
+        "certificate": certificate_summary(checks),
         "plan_violation_max": float(np.nanmax(run.violation[:K])) if K else None,
         "formation_error_xy_final_m": float(e_xy[-1].max()),
         "formation_error_xy_max_m": float(e_xy.max()),
@@ -181,4 +185,44 @@ def run_metrics(run: Any) -> dict:
         "status_counts": statuses,
         "fallback_counts": fallbacks,
         "communication": getattr(run, "comm", None),
+    }
+
+
+def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, Any]:
+    """Counts of the safety layer's verdicts (docs/safety.md) over steps x UAVs.
+
+    Parameters
+    ----------
+    verdicts
+        Per step, per UAV: None (the plan held every hard row), ``"manoeuvre:<name>"`` or
+        ``"uncertified"`` (:attr:`swarmpc.framework.uav_controller.UAVRecord.safety`).
+
+    Returns
+    -------
+    dict
+        ``{"uav_steps", "certified_as_planned", "manoeuvres", "uncertified",
+        "by_manoeuvre": {name: count}, "first_uncertified": {"k", "uav"} or None}``.
+    """
+    by: dict[str, int] = {}
+    n = planned = unc = 0
+    first = None
+    for k, row in enumerate(verdicts):
+        for i, v in enumerate(row):
+            n += 1
+            if v is None:
+                planned += 1
+            elif v == "uncertified":
+                unc += 1
+                if first is None:
+                    first = {"k": k, "uav": i}
+            else:
+                name = v.split(":", 1)[-1]
+                by[name] = by.get(name, 0) + 1
+    return {
+        "uav_steps": n,
+        "certified_as_planned": planned,
+        "manoeuvres": int(sum(by.values())),
+        "uncertified": unc,
+        "by_manoeuvre": dict(sorted(by.items())),
+        "first_uncertified": first,
     }

@@ -1,6 +1,6 @@
 """The MPC problem of one UAV at time k: parameters, numeric evaluation, symbolic form.
 
-:class:`MPCProblem` holds everything decided before the solve (READING.md: terms switched
+:class:`MPCProblem` holds everything decided before the solve (docs/paper_reading.md: terms switched
 from the state at k, the horizon, the priority-ordered neighbour plans, the required
 clearances) as arrays in the layout documented in :mod:`swarmpc.framework.kernel`. It is
 evaluated by the one kernel, compiled by numba (:meth:`MPCProblem.evaluate`, population
@@ -42,6 +42,7 @@ def _model_globals(model_cls: type[MotionModel], backend: str) -> dict[str, Any]
         "model_step": specialise(model_cls.step, backend),
         "model_rows": specialise(model_cls.constraint_rows, backend),
         "model_box": specialise(model_cls.control_box, backend),
+        "model_continue": specialise(model_cls.continuation, backend),
     }
 
 
@@ -83,6 +84,7 @@ def numba_kernels(
         g["sdf_dispatch"] = _numba_dispatch([specialise(k.sdf, "numba") for k in kinds])
         g["wrap_angle"] = specialise(_k.wrap_angle, "numba")
         g["safe_inv"] = specialise(_k.safe_inv, "numba")
+        g["segment_separation"] = specialise(_k.segment_separation, "numba")
         # inlined at numba-IR level into member_eval and the search loops: saves passing the
         # ~20 argument arrays per candidate (measured: 0.97 -> 0.69 us per evaluation)
         kern = specialise(_k.problem_kernel, "numba", g, inline="always")
@@ -96,12 +98,22 @@ def numba_kernels(
         return out
 
 
-def row_count(model: MotionModel, horizon: int, n_clearance: int, n_neighbours: int) -> int:
-    """Rows written by :func:`swarmpc.framework.kernel.problem_kernel`: eq. 5 rows per step,
-    then clearance and separation rows from step ``position_delay_steps + 1`` on."""
-    return horizon * model.n_constraint_rows + (n_clearance + n_neighbours) * max(
-        horizon - model.position_delay_steps, 0
+def row_count(
+    model: MotionModel, horizon: int, n_clearance: int, n_neighbours: int, substeps: int = 1
+) -> int:
+    """Rows written by :func:`swarmpc.framework.kernel.problem_kernel` over the (safety)
+    horizon ``horizon``: eq. 5 rows per step; from step ``position_delay_steps`` on, one
+    clearance row per obstacle and sub-step and one separation row per neighbour and step;
+    six workspace rows per sample after ``position_delay_steps``."""
+    free_steps = max(horizon - model.position_delay_steps, 0)
+    return (
+        horizon * model.n_constraint_rows + (n_clearance * substeps + n_neighbours + 6) * free_steps
     )
+
+
+#: an unbounded workspace side in the kernel's ``wsb`` row (m): finite, so that IPOPT never
+#: sees an infinite constraint value
+UNBOUNDED_SIDE = 1.0e9
 
 
 def deb_better(a: Any, b: Any) -> bool:
@@ -175,9 +187,9 @@ class MPCProblem:
         ``wts`` of the kernel layout, shape (8 + n_u,).
     term_params
         ``tp`` = r^xy, R^p, barrier epsilon, r_u^xy, r_u^z.
-    obstacles
-        Obstacles whose clearance is constrained, each with its required clearance and
-        whether its row is on; their kinds index ``kind_table``.
+    clearance_kinds, clearance_params, clearance_flags
+        Obstacles whose clearance is constrained: kind (index into ``kind_table``), parameter
+        row, and (row on, required clearance (m), convex obstacle) per obstacle.
     kind_table
         Obstacle classes in dispatch order (shared by every problem of a run).
     xy_terms, z_terms
@@ -189,11 +201,19 @@ class MPCProblem:
         Per clearance row: the obstacle's displacement at time k (3) and per step (3) (m)
         relative to its parameter row (moving obstacles; default zeros), shape (n_oc, 6).
     neighbours
-        Higher-priority plans, shape (n_nb, N_p + 1, 3) (m).
+        Higher-priority plans, shape (n_nb, N_s + 1, 3) (m).
     neighbour_flags
         (term on, separation row on, required separation) per neighbour, shape (n_nb, 3).
     feasibility_tolerance
         Shared feasibility tolerance.
+    safety_horizon
+        N_s >= N_p: steps over which the hard rows are evaluated, the plan continued beyond
+        N_p by the model's ``continuation`` (docs/safety.md); None or anything below N_p means N_p.
+    substeps
+        Sub-steps per step of the continuous clearance rows (>= 1).
+    workspace_bounds
+        ``[x_min, x_max, y_min, y_max, z_min, z_max]`` (m) the positions must keep (the
+        required margin already applied); infinite sides are unbounded.
     """
 
     def __init__(
@@ -221,10 +241,22 @@ class MPCProblem:
         xy_drift: np.ndarray | None = None,
         z_drift: np.ndarray | None = None,
         clearance_motion: np.ndarray | None = None,
+        safety_horizon: int | None = None,
+        substeps: int = 1,
+        workspace_bounds: np.ndarray | None = None,
     ) -> None:
         self.model = model
         self.dt = float(dt)
         self.horizon = int(horizon)
+        self.safety_horizon = max(self.horizon, int(safety_horizon or 0))
+        self.substeps = int(substeps)
+        if self.substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        wsb = np.array(
+            workspace_bounds if workspace_bounds is not None else [-np.inf, np.inf] * 3,
+            dtype=float,
+        ).reshape(6)
+        self.workspace_bounds = np.clip(wsb, -UNBOUNDED_SIDE, UNBOUNDED_SIDE)
         self.control_horizon = int(control_horizon)
         self.n_x = model.n_x
         self.n_u = model.n_u
@@ -239,7 +271,10 @@ class MPCProblem:
         n = len(clearance_kinds)
         self.clearance_kinds = np.asarray(clearance_kinds, dtype=np.int64).reshape(n)
         self.clearance_params = _rows(clearance_params, n, Obstacle.PARAM_WIDTH)
-        self.clearance_flags = _rows(clearance_flags, n, 2)
+        if clearance_flags is not None and np.shape(clearance_flags)[-1:] == (2,):
+            # (on, required): a non-convex obstacle (the Lipschitz bound alone)
+            clearance_flags = np.column_stack([clearance_flags, np.zeros(len(clearance_flags))])
+        self.clearance_flags = _rows(clearance_flags, n, 3)
         self.clearance_motion = _rows(clearance_motion, n, 6)
         xy = _rows(xy_terms, None, 3)
         dxy = _rows(xy_drift, len(xy), 2)
@@ -247,17 +282,18 @@ class MPCProblem:
         zt = _rows(z_terms, None, 2)
         dz = _rows(z_drift, len(zt), 1)
         self.oz = np.column_stack([np.ones(len(zt)), zt, dz]) if len(zt) else np.zeros((0, 4))
+        width = 3 * (self.safety_horizon + 1)
         if neighbours is None or len(neighbours) == 0:
-            self.nbp = np.zeros((0, 3 * (self.horizon + 1)))
+            self.nbp = np.zeros((0, width))
             self.nbf = np.zeros((0, 3))
         else:
             nb = np.asarray(neighbours, dtype=float)
-            self.nbp = np.ascontiguousarray(nb.reshape(nb.shape[0], 3 * (self.horizon + 1)))
+            self.nbp = np.ascontiguousarray(nb.reshape(nb.shape[0], width))
             self.nbf = _rows(neighbour_flags, nb.shape[0], 3)
         self.feasibility_tolerance = float(feasibility_tolerance)
         if self.ref.shape != (self.horizon + 1, 4):
             raise ValueError(f"ref must have shape ({self.horizon + 1}, 4), got {self.ref.shape}")
-        self.n_rows = row_count(model, self.horizon, n, len(self.nbp))
+        self.n_rows = row_count(model, self.safety_horizon, n, len(self.nbp), self.substeps)
         self._pa: tuple | None = None
 
     # --- sizes -------------------------------------------------------------------------
@@ -274,17 +310,16 @@ class MPCProblem:
     def numba_args(self) -> tuple:
         """The argument tuple ``pa`` of :func:`swarmpc.framework.kernel.member_eval`."""
         if self._pa is None:
-            x0, ref, Np, Nm, *rest = self._kernel_args()
+            x0, ref, *rest = self._kernel_args()
             self._pa = (
                 x0,
                 self.ufix,
                 self.free,
                 ref,
-                Np,
-                Nm,
                 *rest,
-                np.zeros((self.horizon + 1, self.n_x)),
+                np.zeros((self.safety_horizon + 1, self.n_x)),
                 np.zeros(self.n_rows),
+                np.zeros(self.substeps + 1),
                 np.zeros((self.control_horizon, self.n_u)),
                 np.zeros(self.n_x),
             )
@@ -296,7 +331,9 @@ class MPCProblem:
             self.x0,
             self.ref,
             self.horizon,
+            self.safety_horizon,
             self.control_horizon,
+            self.substeps,
             self.weights,
             self.mp,
             self.oxy,
@@ -308,19 +345,20 @@ class MPCProblem:
             self.nbp,
             self.nbf,
             self.term_params,
+            self.workspace_bounds,
         )
 
     # --- numeric evaluation (the shared definition) -----------------------------------
     def evaluate(self, U: np.ndarray) -> Evaluation:
         """Cost, rows and violation of the control sequence ``U`` (N_m, n_u)."""
         U = np.ascontiguousarray(U, dtype=float).reshape(self.control_horizon, self.n_u)
-        traj = np.zeros((self.horizon + 1, self.n_x))
+        traj = np.zeros((self.safety_horizon + 1, self.n_x))
         g = np.zeros(self.n_rows)
         if not np.all(np.isfinite(U)):
             return Evaluation(
                 np.inf, np.inf, np.inf, np.full(self.n_rows, np.inf), np.inf, False, traj * np.nan
             )
-        jxy, jz = self.kernels.kernel(U, *self._kernel_args(), traj, g)
+        jxy, jz = self.kernels.kernel(U, *self._kernel_args(), traj, g, np.zeros(self.substeps + 1))
         viol = float(np.sum(np.maximum(g, 0.0)))
         return Evaluation(
             cost=float(jxy + jz),
@@ -331,6 +369,29 @@ class MPCProblem:
             feasible=viol <= self.feasibility_tolerance,
             trajectory=traj,
         )
+
+    def row_steps(self) -> np.ndarray:
+        """The prediction step each constraint row belongs to, shape (n_rows,) (int): eq. 5
+        rows of step s -> s + 1 and the clearance / separation rows along that step give s + 1,
+        a workspace row at sample s gives s (the layout of
+        :func:`swarmpc.framework.kernel.problem_kernel`)."""
+        if getattr(self, "_row_steps", None) is None or len(self._row_steps) != self.n_rows:
+            ns, d = self.safety_horizon, self.model.position_delay_steps
+            seg = np.arange(d, ns) + 1
+            parts = [np.repeat(np.arange(ns) + 1, self.model.n_constraint_rows)]
+            parts += [np.repeat(seg, self.substeps)] * len(self.clearance_kinds)
+            parts += [seg] * len(self.nbp)
+            parts.append(np.repeat(np.arange(d + 1, ns + 1), 6))
+            self._row_steps = np.concatenate(parts).astype(np.int64)
+        return self._row_steps
+
+    def time_to_violation(self, ev: Evaluation) -> int:
+        """First prediction step at which a row of ``ev`` is violated (beyond the feasibility
+        tolerance); ``safety_horizon + 1`` when none is."""
+        bad = ev.rows > self.feasibility_tolerance
+        if not np.any(bad):
+            return self.safety_horizon + 1
+        return int(self.row_steps()[bad].min())
 
     def full_controls(self, x: np.ndarray) -> np.ndarray:
         """Control sequence (N_m, n_u) from free decision variables ``x`` (n_free,)."""
@@ -385,6 +446,8 @@ class MPCProblem:
             type(self.model),
             self.kind_table,
             self.horizon,
+            self.safety_horizon,
+            self.substeps,
             self.control_horizon,
             tuple(int(i) for i in self.free),
             tuple(int(k) for k in self.clearance_kinds),
@@ -409,6 +472,7 @@ class MPCProblem:
             self.nbp,
             self.nbf,
             self.term_params,
+            self.workspace_bounds,
         ]
         return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
 
@@ -458,9 +522,11 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
     g_ns["sdf_dispatch"] = lambda kind, px, py, pz, prm: sdfs[kind](px, py, pz, prm)
     g_ns["wrap_angle"] = specialise(_k.wrap_angle, "casadi")
     g_ns["safe_inv"] = specialise(_k.safe_inv, "casadi")
+    g_ns["segment_separation"] = specialise(_k.segment_separation, "casadi")
     kern = specialise(_k.problem_kernel, "casadi", g_ns)
 
     Np, Nm, nu, nx = problem.horizon, problem.control_horizon, problem.n_u, problem.n_x
+    Ns, M = problem.safety_horizon, problem.substeps
     free = [int(i) for i in problem.free]
     shapes = [
         ("x0", (nx,)),
@@ -476,6 +542,7 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         ("nbp", problem.nbp.shape),
         ("nbf", problem.nbf.shape),
         ("tp", problem.term_params.shape),
+        ("wsb", problem.workspace_bounds.shape),
     ]
     total = sum(int(np.prod(s)) for _, s in shapes)
     p = ca.SX.sym("p", total)
@@ -498,7 +565,7 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
             U[s, i] = mats["ufix"][s, i]
         for f, i in enumerate(free):
             U[s, i] = x[s * len(free) + f]
-    traj = ca.SX.zeros(Np + 1, nx)
+    traj = ca.SX.zeros(Ns + 1, nx)
     g = ca.SX.zeros(problem.n_rows, 1)
     kinds = tuple(int(k) for k in problem.clearance_kinds)
     jxy, jz = kern(
@@ -506,7 +573,9 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         mats["x0"],
         mats["ref"],
         Np,
+        Ns,
         Nm,
+        M,
         mats["wts"],
         mats["mp"],
         mats["oxy"],
@@ -518,8 +587,10 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         mats["nbp"],
         mats["nbf"],
         mats["tp"],
+        mats["wsb"],
         traj,
         g,
+        [0.0] * (M + 1),
     )
     sym = SymbolicProblem(x=x, p=p, f=jxy + jz, f_xy=jxy, f_z=jz, g=g, n_rows=problem.n_rows)
     with _LOCK:
@@ -554,7 +625,7 @@ def padded(problem: MPCProblem) -> MPCProblem:
         for _ in range(cap - len(idx)):
             new_kinds.append(kind)
             params.append(problem.clearance_params[idx[0]])
-            flags.append(np.array([0.0, 0.0]))
+            flags.append(np.array([0.0, 0.0, 0.0]))
             motion.append(np.zeros(6))
     n_xy, n_z, n_nb = len(problem.oxy), len(problem.oz), len(problem.nbp)
     pad_xy = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (_bucket(n_xy) - n_xy, 1))
@@ -567,9 +638,11 @@ def padded(problem: MPCProblem) -> MPCProblem:
     out.__dict__.update(problem.__dict__)
     out.clearance_kinds = np.asarray(new_kinds, dtype=np.int64)
     out.clearance_params = np.asarray(params, dtype=float).reshape(-1, Obstacle.PARAM_WIDTH)
-    out.clearance_flags = np.asarray(flags, dtype=float).reshape(-1, 2)
+    out.clearance_flags = np.asarray(flags, dtype=float).reshape(-1, 3)
     out.clearance_motion = np.asarray(motion, dtype=float).reshape(-1, 6)
     out.oxy, out.oz, out.nbp, out.nbf = oxy, oz, nbp, nbf
-    out.n_rows = row_count(problem.model, problem.horizon, len(new_kinds), len(nbp))
+    out.n_rows = row_count(
+        problem.model, problem.safety_horizon, len(new_kinds), len(nbp), problem.substeps
+    )
     out._pa = None
     return out

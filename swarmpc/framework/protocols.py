@@ -78,6 +78,16 @@ class MotionModel(abc.ABC):
     def control_box(x, mp):
         """Admissible control box at state ``x``: tuple ``(lo_0, hi_0, lo_1, hi_1, ...)``."""
 
+    @staticmethod
+    def continuation(x, u_last, x_last, mp):
+        """Control of the safety continuation at state ``x`` (mathops; docs/safety.md).
+
+        Beyond the prediction horizon N_p the hard rows follow the plan up to the safety
+        horizon N_s with this control; ``u_last`` is the plan's last control, ``x_last`` the
+        state it was applied at (step N_p - 1). Default: ``u_last`` held (eq. 9's rule).
+        """
+        return u_last
+
     @abc.abstractmethod
     def hold_control(self, x: np.ndarray) -> np.ndarray:
         """A control that holds the current state as closely as possible, shape (n_u,)."""
@@ -136,7 +146,11 @@ class Activation:
     z_term
         ``(z_target, weight)`` of an active altitude term (eqs. 13, 15, 18), else None.
     mode
-        Free text for the step record: ``"off"``, ``"bypass"``, ``"leap"``, ``"avoid"``.
+        Free text for the step record: ``"off"``, ``"bypass"``, ``"leap"``, ``"avoid"``,
+        ``"above"``, ``"below"``; a wall's ``"opening"`` (the ray passes an opening that
+        admits the UAV: no leap or bypass term) and, in a group of touching obstacles
+        (:mod:`swarmpc.obstacles.groups`), ``"group"`` (the group's one term is carried by
+        another member).
     """
 
     within_detection: bool
@@ -166,11 +180,23 @@ class Obstacle(abc.ABC):
     threat_rank
         Priority rule 1 of section 3.3: higher ranks first (sphere 3 > hemisphere 2 >
         cylinder 1). Plugins choose their own rank.
+    PARAM_WIDTH
+        Width of every obstacle's parameter row (floats), the same for all kinds (the
+        clearance rows of one problem share one parameter array): 24, what a wall with four
+        openings needs (:mod:`swarmpc.obstacles.wall`). Kinds with fewer parameters pad
+        their row with zeros (:meth:`padded_row`).
+    convex
+        The solid is a convex set, so its signed distance is a convex function along any
+        line (``swarmpc verify`` then also uses secant bounds between sub-samples). False
+        unless a kind declares it: the safe default for a plugin. An instance attribute
+        (property) is allowed where convexity depends on the parameters (a wall with
+        openings is not convex, one without is).
     """
 
     kind: ClassVar[str] = ""
     threat_rank: ClassVar[int] = 0
-    PARAM_WIDTH: ClassVar[int] = 8
+    PARAM_WIDTH: ClassVar[int] = 24
+    convex: ClassVar[bool] = False
 
     name: str
 
@@ -187,6 +213,17 @@ class Obstacle(abc.ABC):
     def parameter_row(self) -> np.ndarray:
         """Geometric parameters as a float vector of width PARAM_WIDTH."""
 
+    @classmethod
+    def padded_row(cls, values: Any) -> np.ndarray:
+        """A parameter row: ``values`` (at most PARAM_WIDTH floats) followed by zeros,
+        shape (PARAM_WIDTH,)."""
+        v = np.asarray(values, dtype=float).reshape(-1)
+        if len(v) > cls.PARAM_WIDTH:
+            raise ValueError(f"at most {cls.PARAM_WIDTH} parameters, got {len(v)}")
+        row = np.zeros(cls.PARAM_WIDTH)
+        row[: len(v)] = v
+        return row
+
     @staticmethod
     @abc.abstractmethod
     def sdf(px, py, pz, prm):
@@ -197,8 +234,15 @@ class Obstacle(abc.ABC):
         """Activation geometry at time k for a UAV in ``state`` (model state vector)."""
 
     @abc.abstractmethod
-    def fcl_geometry(self) -> tuple[Any, np.ndarray]:
-        """An ``fcl`` collision geometry and its translation (3,) in the world frame."""
+    def fcl_geometry(self) -> Any:
+        """The solid as ``fcl`` collision geometry: one piece or a list of pieces.
+
+        A piece is ``(geometry, translation)`` or ``(geometry, rotation, translation)``:
+        an ``fcl`` geometry, its rotation (3, 3) (default identity) and translation (3,)
+        (m) in the world frame. Several pieces are their union (a wall's solid parts
+        around its openings); :mod:`swarmpc.obstacles.fcl_geometry` measures distances
+        to the union.
+        """
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Analytic signed distance of points (..., 3) to the surface (m), shape (...)."""

@@ -80,6 +80,8 @@ BUILTINS: Mapping[str, Mapping[str, str]] = MappingProxyType(
                 "sphere": "swarmpc.obstacles.sphere:Sphere",
                 "cylinder": "swarmpc.obstacles.cylinder:Cylinder",
                 "hemisphere": "swarmpc.obstacles.hemisphere:Hemisphere",
+                "box": "swarmpc.obstacles.box:Box",
+                "wall": "swarmpc.obstacles.wall:Wall",
             }
         ),
         "swarmpc.solvers": MappingProxyType(

@@ -41,6 +41,7 @@ TRAJECTORY_COLUMNS = (
     "priority",
     "solver",
     "status",
+    "safety",
     "cost",
     "violation",
     "solve_time_s",
@@ -95,12 +96,13 @@ def trajectory_csv(run: RunResult) -> str:
                     str(int(run.priority[k, i])),
                     run.solver_name,
                     status,
+                    (run.safety[k][i] or "") if k < len(run.safety) else "",
                     _fmt(run.cost[k, i]),
                     _fmt(run.violation[k, i]),
                     _fmt(run.solve_time[k, i]),
                 ]
             else:
-                row += [""] * 7
+                row += [""] * 8
             w.writerow(row)
     return buf.getvalue()
 
@@ -144,7 +146,13 @@ def json_ready(obj: Any) -> Any:
 
 
 def write_results(run: RunResult, directory: str | os.PathLike, figures: bool = True) -> Path:
-    """Write the result directory of ``run`` and return its path."""
+    """Write the result directory of ``run`` and return its path.
+
+    ``summary.json`` holds the run's identification (scenario, solver, seed, n_uav, steps,
+    interrupted), :func:`swarmpc.framework.metrics.run_metrics` (the safety figures and the
+    ``certificate`` that ``swarmpc verify`` recomputes from the directory, then formation,
+    horizon, solve-time, status and fallback figures), the wall times (s) and the versions.
+    """
     from swarmpc.framework.scenario import dump_scenario
 
     out = Path(directory)

@@ -29,6 +29,10 @@ File format (units are part of the key names: ``_m`` metres, ``_mps`` m/s, ``_mp
     [faults]              optional communication faults: packet_loss, delay_steps,
                           position_noise_m, max_plan_age_steps, seed
                           (:mod:`swarmpc.framework.faults`)
+    [workspace]           optional bounds of the flyable space (m): x_min_m, x_max_m, y_min_m,
+                          y_max_m, z_min_m (the ground), z_max_m (the ceiling); a missing key
+                          is an unbounded side; every UAV must start inside the bounds
+                          (:mod:`swarmpc.framework.workspace`)
 
 Sanity bounds (they keep every computed distance finite; no real mission comes near them):
 at most 1,000,000 samples (``duration_s / dt_s``), ``dt_s <= 3600``, prediction horizons of at
@@ -62,6 +66,8 @@ from swarmpc.framework.faults import FaultSettings
 from swarmpc.framework.formation import FormationPhase, FormationSchedule
 from swarmpc.framework.leader import LeaderSegment, VirtualLeader
 from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.workspace import KEYS as WORKSPACE_KEYS
+from swarmpc.framework.workspace import UNBOUNDED, Workspace
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -98,6 +104,7 @@ _SECTIONS = (
     "mpc",
     "solver",
     "faults",
+    "workspace",
 )
 _SCENARIO_KEYS = ("name", "description", "duration_s", "dt_s", "seed")
 _LEADER_KEYS = ("x_m", "y_m", "z_m", "v_mps", "psi_deg", "lambda_mps", "segments")
@@ -152,6 +159,9 @@ class Scenario:
         Registered solver name and its free-form options (``[solver]``).
     faults
         Communication faults (``[faults]``, :mod:`swarmpc.framework.faults`; default none).
+    workspace
+        Bounds of the flyable space (``[workspace]``, :mod:`swarmpc.framework.workspace`;
+        default unbounded, as in the paper).
     source
         Where the scenario came from: a file path, a shipped scenario's name, or None.
 
@@ -177,6 +187,7 @@ class Scenario:
     solver_options: dict[str, Any]
     source: str | None = None
     faults: FaultSettings = dataclasses.field(default_factory=FaultSettings)
+    workspace: Workspace = UNBOUNDED
 
     @property
     def n_uav(self) -> int:
@@ -813,6 +824,39 @@ def _parse_solver(raw: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
     return name, copy.deepcopy(options)
 
 
+def _parse_workspace(
+    raw: Mapping[str, Any], model: Any, names: Sequence[str], states: np.ndarray
+) -> Workspace:
+    """The optional ``[workspace]`` table; every UAV must start inside the bounds."""
+    sec = _table(raw, "workspace", "", required=False)
+    if sec is None:
+        return UNBOUNDED
+    _check_keys(sec, WORKSPACE_KEYS, "workspace", "key")
+    sides = {
+        key: _float_value(sec[key], f"workspace.{key}", bound=_MAX_COORD_M)
+        for key in WORKSPACE_KEYS
+        if key in sec
+    }
+    ws = Workspace(**{key[: -len("_m")]: value for key, value in sides.items()})
+    columns = getattr(model, "position_indices", (0, 1, 4))  # x, y, z in the state
+    for axis, col in zip("xyz", columns, strict=True):
+        start = states[:, col]
+        for key, j, op in (
+            (f"{axis}_min_m", int(np.argmin(start)), "<="),
+            (f"{axis}_max_m", int(np.argmax(start)), ">="),
+        ):
+            if key not in sides:
+                continue
+            inside = start[j] >= sides[key] if op == "<=" else start[j] <= sides[key]
+            if not inside:
+                raise ConfigurationError(
+                    f"must be {op} {start[j]:g} ({names[j]} starts at {axis} = {start[j]:g} m; "
+                    f"every UAV must start inside the workspace), got {sides[key]!r}",
+                    f"workspace.{key}",
+                )
+    return ws
+
+
 # --------------------------------------------------------------------------- public API
 
 
@@ -850,6 +894,7 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
         solver_name, solver_options = _parse_solver(raw)
         sec = _table(raw, "faults", "", required=False)
         faults = FaultSettings.from_config(sec) if sec is not None else FaultSettings()
+        workspace = _parse_workspace(raw, model, uav_names, states)
     except ConfigurationError as exc:
         path = _one_line(exc.path) if exc.path else None
         raise ConfigurationError(_one_line(exc.reason), path, source) from None
@@ -870,6 +915,7 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
         solver_options=solver_options,
         source=source,
         faults=faults,
+        workspace=workspace,
     )
 
 
@@ -1110,7 +1156,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
 
     Angles are written in degrees (rounded to 12 significant digits), every number as a float
     except integers of the format (seed, horizons), ``uav_activation_distance`` omitted when
-    None.
+    None, ``[faults]`` only when active and ``[workspace]`` only with its finite sides (not at
+    all when unbounded).
     """
     leader = s.leader
     x0 = leader.initial
@@ -1175,6 +1222,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "mpc": mpc,
         "solver": {"name": s.solver_name, "options": copy.deepcopy(s.solver_options)},
         **({"faults": s.faults.to_config()} if s.faults.active else {}),
+        **({"workspace": s.workspace.to_config()} if s.workspace.bounded else {}),
     }
 
 
@@ -1277,4 +1325,6 @@ def summary(s: Scenario) -> str:
         f"formation  {phases}",
         f"leader     {len(s.leader.segments)} segments",
     ]
+    if s.workspace.bounded:
+        lines.append(f"workspace  {s.workspace.describe()}")
     return "\n".join(lines)

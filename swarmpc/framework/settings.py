@@ -85,6 +85,24 @@ class MPCSettings:
     feasibility_tolerance
         A plan is feasible when the summed positive part of its hard-constraint rows is at
         most this. Shared by every solver.
+    safety_horizon
+        N_s: the hard rows (eq. 5, clearance, separation, workspace) are evaluated over
+        max(N_p, N_s) steps, the plan continued beyond N_p by the model's continuation of
+        its last control (the paper's model: a constant turn rate and climb rate), while the
+        cost keeps eq. 23's N_p. Default 10 (5 s at tau = 0.5 s): a short cost horizon never
+        hides an obstacle that the continuation of the plan would meet within 5 s. ``0`` is
+        the paper's setting (constraints on N_p only). docs/safety.md.
+    clearance_substeps
+        M: each step's segment p(s) -> p(s+1) is cut into M sub-steps and the clearance row
+        of a sub-step is the certified lower bound (f_0 + f_1 - h) / 2 of the signed distance
+        along it (1-Lipschitz), so clearance holds along the whole motion, not only at the
+        samples. Default 4. docs/safety.md.
+    safety_layer
+        ``"manoeuvres"`` (default): a plan whose rows over the safety horizon do not hold is
+        replaced by the best plan of a manoeuvre library (hold, brake, climb, descend, turn
+        at the rate limits and their combinations, the last certified plan shifted) whose
+        rows hold; recorded per step and counted (docs/safety.md). ``"off"``: the fallback
+        chain alone.
     """
 
     horizon_long: int = 6
@@ -114,6 +132,9 @@ class MPCSettings:
     uav_activation_distance: float | None = None
     intrusion_rule: Literal["no_growth", "strict"] = "no_growth"
     feasibility_tolerance: float = 1e-6
+    safety_horizon: int = 10
+    clearance_substeps: int = 4
+    safety_layer: Literal["manoeuvres", "off"] = "manoeuvres"
 
     def __post_init__(self) -> None:
         def positive_int(name: str) -> None:
@@ -121,8 +142,19 @@ class MPCSettings:
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigurationError(f"must be a positive integer, got {v!r}", f"mpc.{name}")
 
-        for name in ("horizon_long", "horizon_short", "control_horizon"):
+        for name in ("horizon_long", "horizon_short", "control_horizon", "clearance_substeps"):
             positive_int(name)
+        sh = self.safety_horizon
+        if isinstance(sh, bool) or not isinstance(sh, int) or not 0 <= sh <= 200:
+            raise ConfigurationError(
+                f"must be an integer in [0, 200] (steps; 0: the prediction horizon), got {sh!r}",
+                "mpc.safety_horizon",
+            )
+        if self.clearance_substeps > 64:
+            raise ConfigurationError(
+                f"must be an integer in [1, 64], got {self.clearance_substeps!r}",
+                "mpc.clearance_substeps",
+            )
         if self.horizon_short < 2 or self.horizon_long < 2:
             raise ConfigurationError(
                 "prediction horizons must be at least 2 (the first predicted position is fixed "
@@ -167,6 +199,7 @@ class MPCSettings:
             "delta_h_sign": ("away_from_centre", "up"),
             "detection_rule": ("avoidance_term_on", "within_distance"),
             "intrusion_rule": ("no_growth", "strict"),
+            "safety_layer": ("manoeuvres", "off"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:

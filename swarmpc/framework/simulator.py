@@ -37,6 +37,9 @@ class RunResult:
         shape (K, n_uav).
     status, fallback
         Per step and UAV (lists of lists of str / None).
+    safety
+        The safety layer's verdict per step and UAV (:attr:`UAVRecord.safety`: None,
+        ``"manoeuvre:<name>"`` or ``"uncertified"``).
     active
         Active obstacle terms per step and UAV: list of lists of (name, mode).
     steps_done
@@ -65,6 +68,7 @@ class RunResult:
     interrupted: bool = False
     #: communication statistics of a run with faults: plans sent and lost
     comm: dict | None = None
+    safety: list = dataclasses.field(default_factory=list)
 
 
 def make_solver(name: str, options: dict[str, Any] | None = None) -> Solver:
@@ -127,6 +131,7 @@ def simulate(
         problem_hook=problem_hook,
         workers=workers,
         faults=getattr(sc, "faults", None),
+        workspace=getattr(sc, "workspace", None),
     )
     leader = sc.leader.states(K + hmax + 1)
     times_all = dt * np.arange(K + hmax + 1)
@@ -170,6 +175,7 @@ def simulate(
             res.solve_time[k] = [r.solve_time for r in recs]
             res.status.append([r.status for r in recs])
             res.fallback.append([r.fallback for r in recs])
+            res.safety.append([r.safety for r in recs])
             res.active.append([r.active for r in recs])
             res.steps_done = k + 1
             if on_step is not None:

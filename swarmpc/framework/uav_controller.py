@@ -45,6 +45,7 @@ the same ranks on every node (rules 1 > 2 > 3 of section 3.3, ties by ``uav_id``
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import numbers
 import time
@@ -63,6 +64,7 @@ from swarmpc.framework.priority import horizon_for, priority_order, threat_level
 from swarmpc.framework.problem import Evaluation, MPCProblem
 from swarmpc.framework.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
 from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.workspace import UNBOUNDED, Workspace
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +101,12 @@ class UAVRecord:
         Wall time of the solves of this UAV at this step (s).
     results
         The raw solver results (one per subproblem).
+    safety
+        The safety layer's verdict (docs/safety.md): None when the plan of the fallback
+        chain holds every hard row over the safety horizon (certified); ``"manoeuvre:<name>"``
+        when it did not and the certified manoeuvre ``<name>`` of the library replaced it;
+        ``"uncertified"`` when no candidate holds every row (the least violation is applied
+        and a warning logged).
     """
 
     control: np.ndarray
@@ -114,6 +122,7 @@ class UAVRecord:
     fallback: str | None
     solve_time: float
     results: list[SolveResult]
+    safety: str | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,12 +144,17 @@ class NeighbourPlan:
         Sample index of ``positions[0]``; None means "the receiver's current sample". A plan
         from an earlier sample is advanced by the difference (its first rows dropped; missing
         samples at the end are extrapolated at constant velocity).
+    margin
+        Extra separation (m) the receiver keeps from this plan on top of 2 R^p: how far the
+        sender may have deviated from it since it was computed (a stale, extrapolated or noisy
+        plan; 0 for a plan of the current step over a perfect link).
     """
 
     uav_id: int
     positions: np.ndarray
     priority: int
     k: int | None = None
+    margin: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -275,6 +289,9 @@ class UAVController:
     problem_hook
         Called with ``(problem, meta)`` for every subproblem before it is solved, ``meta`` =
         ``{"k", "uav", "part", "warm_start"}`` (``part`` is ``"xy"``, ``"z"`` or ``"xyz"``).
+    workspace
+        Ground, ceiling and horizontal bounds (:class:`swarmpc.framework.workspace.Workspace`);
+        None: unbounded (the paper).
 
     Examples
     --------
@@ -296,8 +313,10 @@ class UAVController:
         dt: float,
         seed: int = 0,
         problem_hook: ProblemHook | None = None,
+        workspace: Workspace | None = None,
     ) -> None:
         self.uav_id = _check_index(uav_id, "uav_id", 0)
+        self.workspace = workspace if workspace is not None else UNBOUNDED
         self.model = model
         self.problem_hook = problem_hook
         self.obstacles = tuple(obstacles)
@@ -306,7 +325,16 @@ class UAVController:
         self.dt = float(dt)
         self.seed = int(seed)
         self.kind_table = tuple(sorted({type(o) for o in self.obstacles}, key=lambda c: c.kind))
+        # boxes and walls closer than 2 R^p form one structure for the avoidance decision
+        # (an opening is a way through; docs/safety.md); every other obstacle keeps the
+        # paper's per-obstacle rules. (The built-in structure kinds live with the obstacle
+        # plugins; the import is the one place the controller names them.)
+        from swarmpc.obstacles.groups import ObstacleGroups
+
+        self._groups = ObstacleGroups(self.obstacles, settings.protection_radius)
         self._prev_plan: np.ndarray | None = None
+        #: the last plan that held every hard row, and the sample it was made at
+        self._certified: tuple[int, np.ndarray] | None = None
         self._decision: tuple[bytes, list[Activation], int] | None = None
         self._obs_params = (
             np.array([o.parameter_row() for o in self.obstacles])
@@ -323,10 +351,12 @@ class UAVController:
         )
         #: longest N_p (the reference must cover max(N_p) + 1 samples)
         self.max_horizon = max(s.horizon_long, s.horizon_short)
+        #: steps over which the hard rows are evaluated: max(N_p, N_s) (docs/safety.md)
+        self.constraint_horizon = max(self.max_horizon, s.safety_horizon)
         #: largest distance (m) a UAV moves in one sample (Table 5 speed bounds, eq. 3)
         self.step_reach = max_step_displacement(model, self.dt)
-        #: distance (m) a UAV can cover within the long horizon
-        self.reach = self.step_reach * self.max_horizon
+        #: distance (m) a UAV can cover within the constraint horizon
+        self.reach = self.step_reach * self.constraint_horizon
         #: separation below which a neighbour matters: 2 R^p (hard row) or the term's reach
         self.interaction_distance = max(2.0 * s.protection_radius, s.uav_activation)
         #: ``"semi"`` or ``"coupled"`` (``"auto"`` resolved with the solver's preference)
@@ -339,6 +369,7 @@ class UAVController:
     def reset(self) -> None:
         """Forget the previous plan (start of a new run)."""
         self._prev_plan = None
+        self._certified = None
         self._decision = None
 
     # --- shared information ------------------------------------------------------------
@@ -460,9 +491,10 @@ class UAVController:
 
     def _higher_priority_plans(
         self, k: int, neighbours: Sequence[NeighbourPlan], priority: int
-    ) -> list[np.ndarray]:
-        """Validated positions (m, 3) of the higher-priority plans, highest first."""
-        kept: list[tuple[int, int, np.ndarray]] = []
+    ) -> list[tuple[np.ndarray, float]]:
+        """Validated positions (m, 3) and extra separation (m) of the higher-priority plans,
+        highest first."""
+        kept: list[tuple[int, int, np.ndarray, float]] = []
         seen: set[int] = set()
         ranks: dict[int, int] = {}  # rank -> index in neighbours
         for j, nb in enumerate(neighbours):
@@ -501,10 +533,19 @@ class UAVController:
                         f"{name}.k",
                     )
                 q = q[lag:]
+            margin = nb.margin
+            if (
+                isinstance(margin, bool)
+                or not isinstance(margin, numbers.Real)
+                or not (np.isfinite(margin) and margin >= 0)
+            ):
+                raise ConfigurationError(
+                    f"must be a finite number >= 0 (m), got {margin!r}", f"{name}.margin"
+                )
             if rank < priority:
-                kept.append((rank, uid, q))
+                kept.append((rank, uid, q, float(margin)))
         kept.sort(key=lambda t: (t[0], t[1]))
-        return [q for _, _, q in kept]
+        return [(q, m) for _, _, q, m in kept]
 
     # --- internals ---------------------------------------------------------------------
     def _position(self, x: np.ndarray) -> np.ndarray:
@@ -518,7 +559,7 @@ class UAVController:
         if self._decision is None or self._decision[0] != key:
             s = self.settings
             t = k * self.dt
-            acts = [o.activation_at(x0, t, s) for o in self.obstacles]
+            acts = self._groups.activations_at(x0, t, s)
             horizon = horizon_for(acts, s.detection_rule, s.horizon_long, s.horizon_short)
             self._decision = (key, acts, horizon)
         return self._decision[1], self._decision[2]
@@ -540,7 +581,7 @@ class UAVController:
         horizon: int,
         rank: int,
         acts: list[Activation],
-        plans: list[np.ndarray],
+        plans: list[tuple[np.ndarray, float]],
     ) -> UAVRecord:
         i = self.uav_id
         p0 = self._position(x0)
@@ -571,6 +612,24 @@ class UAVController:
         solve_time = time.perf_counter() - t0
         full = self._problem(base, free=tuple(range(self.model.n_u)), ufix=plan, tag=(i, "eval"))
         plan, ev, fallback = self._fallback(full, plan, warm, x0, results)
+        safety = None
+        if not ev.feasible and self.settings.safety_layer == "manoeuvres":
+
+            def repair(U: np.ndarray) -> SolveResult:
+                pr = self._problem(base, free=tuple(range(self.model.n_u)), ufix=U, tag=(i, "xyz"))
+                return self._call_solver(pr, U, rng, k)
+
+            plan, ev, safety = self._safety_layer(full, plan, ev, k, repair)
+            if safety == "uncertified":
+                log.warning(
+                    "k=%d uav=%d: no plan holds every hard row over the safety horizon "
+                    "(least violation %.3g applied)",
+                    k,
+                    i,
+                    ev.violation,
+                )
+        if ev.feasible:
+            self._certified = (k, plan)
         failed = [str(r.status) for r in results if not r.success]
         if ev.feasible:
             status = "ok" if not failed else f"recovered:{failed[0]}"
@@ -602,7 +661,85 @@ class UAVController:
             fallback=fallback,
             solve_time=solve_time,
             results=results,
+            safety=safety,
         )
+
+    def _safety_layer(
+        self,
+        problem: MPCProblem,
+        plan: np.ndarray,
+        ev: Evaluation,
+        k: int,
+        repair: Callable[[np.ndarray], SolveResult] | None = None,
+    ) -> tuple[np.ndarray, Evaluation, str]:
+        """Replace a plan that breaks a hard row by the best certified manoeuvre.
+
+        Candidates (:meth:`manoeuvres`): every combination of "bottom of the admissible
+        box", "hold" and "top of the box" per control (for the paper's model: brake / keep /
+        speed up, turn one way / keep / the other at the rate limit, descend / keep / climb),
+        held over the control horizon, and the last certified plan shifted to the current
+        sample. Each is evaluated with the same problem (every hard row over the safety
+        horizon); the cheapest one that holds every row is applied. When none does, the
+        solver is run once more on the coupled problem (all controls free), started from the
+        least-violating candidate (``repair``; verdict ``"manoeuvre:repair"`` when its answer
+        holds every row). Otherwise the candidate (or ``plan``) whose first violated row lies
+        furthest ahead is applied (ties: the least violation), and the verdict is
+        ``"uncertified"``.
+        """
+        best: tuple[np.ndarray, Evaluation, str] | None = None
+
+        def worse(a: Evaluation, b: Evaluation) -> bool:
+            # later first violation first (more time for the next steps), then less violation
+            ta, tb = problem.time_to_violation(a), problem.time_to_violation(b)
+            return ta < tb or (ta == tb and a.violation > b.violation)
+
+        least = (plan, ev, "uncertified")
+        for name, U in self.manoeuvres(problem, k):
+            e = problem.evaluate(U)
+            if e.feasible:
+                if best is None or e.cost < best[1].cost:
+                    best = (U, e, f"manoeuvre:{name}")
+            elif worse(least[1], e):
+                least = (U, e, "uncertified")
+        if best is None and repair is not None:
+            res = repair(least[0])
+            if np.all(np.isfinite(res.U)):
+                e = problem.evaluate(res.U)
+                if e.feasible:
+                    best = (np.array(res.U, dtype=float), e, "manoeuvre:repair")
+                elif worse(least[1], e):
+                    least = (np.array(res.U, dtype=float), e, "uncertified")
+        return best if best is not None else least
+
+    def manoeuvres(self, problem: MPCProblem, k: int) -> list[tuple[str, np.ndarray]]:
+        """The manoeuvre library at sample ``k`` for ``problem`` (all controls free).
+
+        Returns
+        -------
+        list of (name, U)
+            ``U`` (N_m, n_u). Names like ``"v_c=min,psi_c=max,z_c=hold"`` (the model's
+            control names; min / max: the bottom / top of eq. 5's admissible box at each
+            predicted state, hold: :meth:`MotionModel.hold_control`), and
+            ``"last_certified"``.
+        """
+        nm, nu = problem.control_horizon, problem.n_u
+        hold = problem.encode(problem.hold_plan()).reshape(nm, nu)
+        names = tuple(self.model.control_names)
+        out: list[tuple[str, np.ndarray]] = []
+        for combo in itertools.product(("min", "hold", "max"), repeat=nu):
+            z = hold.copy()
+            for c, level in enumerate(combo):
+                if level != "hold":
+                    z[:, c] = 0.0 if level == "min" else 1.0
+            label = ",".join(f"{n}={lv}" for n, lv in zip(names, combo, strict=True))
+            out.append((label, problem.decode(z.reshape(-1))))
+        if self._certified is not None:
+            k0, U = self._certified
+            lag = k - k0
+            if 0 < lag:
+                shifted = np.vstack([U[min(lag, nm - 1) :], np.repeat(U[-1:], min(lag, nm - 1), 0)])
+                out.append(("last_certified", shifted[:nm]))
+        return out
 
     def _record(self, problem: MPCProblem, k: int, warm: np.ndarray) -> None:
         if self.problem_hook is not None:
@@ -753,20 +890,22 @@ class UAVController:
         """Everything of the problem that does not depend on which controls are free."""
         s = self.settings
         rp = s.protection_radius
-        # obstacles whose clearance can matter within the horizon: the signed distance is
-        # 1-Lipschitz and the UAV moves at most step_reach per sample, so an obstacle farther
-        # than N_p step_reach + R^p cannot bring a clearance row above zero (culled rows
-        # would all be negative: same cost, same violation)
-        # (a moving obstacle closes in by at most |v| dt per sample more)
+        ns = max(horizon, s.safety_horizon)  # the hard rows' horizon (docs/safety.md)
+        # obstacles whose clearance can matter within the safety horizon: the signed
+        # distance is 1-Lipschitz and the UAV moves at most step_reach per sample, so an
+        # obstacle farther than N_s step_reach + R^p (+ half a sub-step of the continuous
+        # rows, + one step of slack) cannot bring a clearance row above zero (culled rows
+        # would all be negative: same cost, same violation); a moving obstacle closes in by
+        # at most |v| dt per sample more
         clear_idx, clear_flags, motion = [], [], []
         for j, o in enumerate(self.obstacles):
             sd = float(o.signed_distance_at(p0, t))
             closing = self.step_reach + float(np.linalg.norm(o.velocity)) * self.dt
-            if sd > horizon * closing + rp:
+            if sd > (ns + 1) * closing + rp:
                 continue
             margin = rp if s.intrusion_rule == "strict" else min(rp, sd)
             clear_idx.append(j)
-            clear_flags.append((1.0, margin))
+            clear_flags.append((1.0, margin, 1.0 if getattr(o, "convex", False) else 0.0))
             motion.append((*o.displacement(t), *(o.velocity * self.dt)))
         xy, xy_drift, zt, z_drift = [], [], [], []  # active terms, their motion per step
         for o, a in zip(self.obstacles, acts, strict=True):
@@ -776,28 +915,33 @@ class UAVController:
             if a.z_term is not None:
                 zt.append(a.z_term)
                 z_drift.append(o.velocity[2] * self.dt)
-        # higher-priority neighbours that can interact (eqs. 19-20, hard separation): this
-        # UAV is within s step_reach of p0 at step s, so a plan q with |q(s) - p0| >
-        # s step_reach + interaction_distance at every s can neither bring a separation row
-        # above zero nor switch its terms on; culling it leaves cost and violation unchanged
-        nom = self._nominal(x0, warm, horizon)
+        # higher-priority neighbours that can interact (eqs. 19-20, hard separation along
+        # each step): this UAV is within s step_reach of p0 at step s, so a plan q with
+        # |q(s) - p0| > (s + 1) step_reach + |q(s+1) - q(s)| + the required separation at
+        # every s can neither bring a separation row above zero nor switch its terms on;
+        # culling it leaves cost and violation unchanged
+        nom = self._nominal(x0, warm, ns)
         nbs, flags = [], []
-        slack = self.step_reach * np.arange(horizon + 1) + self.interaction_distance
-        for q in plans:
-            qq = _extend(q, horizon)
+        for q, extra in plans:
+            qq = _extend(q, ns)
             dist = np.linalg.norm(qq - p0, axis=1)
-            if np.all(dist > slack):
+            hop = np.r_[np.linalg.norm(np.diff(qq, axis=0), axis=1), 0.0]
+            slack = self.step_reach * (np.arange(ns + 1) + 1) + hop + self.interaction_distance
+            if np.all(dist > slack + extra):
                 continue
             d_now = float(dist[0])
-            d_pred = float(np.min(np.linalg.norm(nom - qq, axis=1)))
+            d_pred = float(np.min(np.linalg.norm(nom[: horizon + 1] - qq[: horizon + 1], axis=1)))
             term = d_now < s.uav_activation or d_pred < s.uav_activation
-            sep = 2 * rp if s.intrusion_rule == "strict" else min(2 * rp, d_now)
+            need = 2 * rp + extra
+            sep = need if s.intrusion_rule == "strict" else min(need, d_now)
             nbs.append(qq)
             flags.append((1.0 if term else 0.0, 1.0, sep))
         return {
             "x0": x0,
             "ref": ref,
             "horizon": horizon,
+            "safety_horizon": ns,
+            "workspace": self._workspace_bounds(p0),
             "clear_kinds": [self._obs_kinds[j] for j in clear_idx],
             "clear_params": self._obs_params[clear_idx] if clear_idx else None,
             "clear_flags": np.array(clear_flags) if clear_flags else None,
@@ -809,6 +953,21 @@ class UAVController:
             "nb": np.array(nbs) if nbs else None,
             "nbf": np.array(flags) if flags else None,
         }
+
+    def _workspace_bounds(self, p0: np.ndarray) -> np.ndarray:
+        """``[x_min, x_max, y_min, y_max, z_min, z_max]`` the positions must keep (m): the
+        workspace moved inwards by R^p; with ``intrusion_rule = "no_growth"`` a UAV already
+        closer than R^p to a side may not get closer (the rule of the obstacles)."""
+        rp = self.settings.protection_radius
+        r = self.workspace.row()
+        lo = r[0::2] + rp
+        hi = r[1::2] - rp
+        if self.settings.intrusion_rule != "strict":
+            lo = np.minimum(lo, p0)
+            hi = np.maximum(hi, p0)
+        out = np.empty(6)
+        out[0::2], out[1::2] = lo, hi
+        return out
 
     def _nominal(self, x0: np.ndarray, U: np.ndarray, horizon: int) -> np.ndarray:
         ix, iy, iz = self.model.position_indices
@@ -844,6 +1003,9 @@ class UAVController:
             xy_drift=base["xy_drift"],
             z_drift=base["z_drift"],
             clearance_motion=base["clear_motion"],
+            safety_horizon=base["safety_horizon"],
+            substeps=self.settings.clearance_substeps,
+            workspace_bounds=base["workspace"],
         )
         p.tag = tag
         return p

@@ -1,9 +1,15 @@
-"""Certified clearance of a result directory: ``swarmpc verify DIR`` (issue 7, item 5).
+"""Certified clearance of a result directory: ``swarmpc verify DIR``.
 
 :func:`verify_result` reads ``scenario.toml`` and ``trajectory.csv`` of a directory written by
 ``swarmpc run`` and checks the recorded flight independently of the controller that produced
 it. The outcome is a :class:`Certificate`: one :class:`Check` per property, each with a verdict,
 its worst figure and where it happens (time, UAV, obstacle or other UAV).
+
+The same checks run on the in-memory flight when ``swarmpc run`` writes ``summary.json``
+(:func:`flight_checks`, :func:`summary_figures`, :func:`certificate_summary`, called by
+:func:`swarmpc.framework.metrics.run_metrics`): its counts, minima and its ``certificate`` are
+the ones ``swarmpc verify`` recomputes, and ``swarmpc verify`` fails a directory whose
+``summary.json`` says otherwise (check ``summary_agreement``).
 
 Checks
 ------
@@ -26,8 +32,9 @@ Checks
     scenario starts UAV1 and UAV6 exactly on the top face of jungle area 1).
 ``protection_zone``
     Samples closer than R^p to an obstacle. The paper scenario starts inside jungle area 1's
-    protection zone (READING.md), so an intrusion is allowed when it does not grow beyond the
-    initial one: the rule of ``metrics.run_metrics`` (``intrusion_growth_after_start``),
+    protection zone (Table 2: UAV1 and UAV6 start at z = 6 m, on the top face of the 6 m high
+    jungle of Table 6), so an intrusion is allowed when it does not grow beyond the initial
+    one: the rule of ``metrics.intrusion_growth`` (``intrusion_growth_after_start``),
     ``sd(k) >= min(R^p, sd(0))``. The tolerance is the controller's own contract: every plan
     meets its hard clearance rows (metres) to ``mpc.feasibility_tolerance`` and the required
     clearance of step k is min(R^p, sd(k)), so after k steps a clearance may have crept
@@ -48,6 +55,22 @@ Checks
     ``fcl.continuousCollide`` of a sphere of radius R^p around one UAV and a point at the other,
     both translating, is run as a cross-check on the steps whose closed-form minimum is below
     2 R^p and reported (``fcl_agrees``).
+``workspace``
+    The bounds of ``[workspace]`` (:class:`swarmpc.framework.workspace.Workspace`): the ground
+    ``z_min``, the ceiling ``z_max`` and the horizontal box, each side a plane. The margin of a
+    position to a side is affine in the position, so along a step's straight segment (below)
+    it is affine in the time and its minimum is at one of the two end points: the samples
+    decide the check for the whole flight, no sub-sampling is needed. A position outside a
+    bound (margin below ``-CLEARANCE_TOL``, e.g. a UAV in the ground) fails, and so does a
+    margin below R^p, with the rule and the tolerance of ``protection_zone``: the R^p zone of
+    the ground is the protection zone of an obstacle. Passes with nothing to check when every
+    side is unbounded (the paper).
+``summary_agreement``
+    ``summary.json``'s counts, minima and certificate (:func:`summary_figures`,
+    :func:`certificate_summary`) against the ones recomputed here on the recorded flight. A
+    field that differs (numbers beyond :data:`AGREEMENT_TOL`) or is missing fails the check,
+    so a ``summary.json`` that hides a collision is not certified. Passes when the directory
+    has no ``summary.json``.
 
 The motion between samples
 --------------------------
@@ -100,7 +123,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -125,6 +148,10 @@ SUBSTEPS = 10
 REFINE_BUDGET = 64
 #: accuracy (m) to which the minimum clearance along a segment is located
 MIN_GAP = 1e-3
+#: summary.json agrees with a recomputed number within this absolute and relative tolerance
+AGREEMENT_TOL = 1e-9
+
+_MISSING: Any = object()
 
 #: check keys in report order, with their titles
 CHECK_TITLES = {
@@ -135,7 +162,12 @@ CHECK_TITLES = {
     "separation_sampled": "separation at the samples",
     "clearance_continuous": "clearance along each step",
     "separation_continuous": "separation along each step",
+    "workspace": "workspace bounds",
+    "summary_agreement": "summary.json agreement",
 }
+#: the checks of a flight (what ``summary.json``'s certificate holds): all but the comparison
+#: with ``summary.json`` itself
+FLIGHT_CHECKS = tuple(name for name in CHECK_TITLES if name != "summary_agreement")
 
 
 # --------------------------------------------------------------------------- certificate
@@ -187,8 +219,9 @@ class Certificate:
     checks
         In the order of :data:`CHECK_TITLES`.
     summary_agreement
-        ``summary.json``'s counts against the ones recomputed here on the recorded flight:
-        field -> ``{"summary": ..., "verified": ...}`` (empty without ``summary.json``).
+        ``summary.json``'s figures against the ones recomputed here on the recorded flight:
+        field -> ``{"summary": ..., "verified": ...}`` (empty without ``summary.json``); the
+        check ``summary_agreement`` holds the verdict.
     """
 
     directory: str
@@ -218,10 +251,10 @@ class Certificate:
 
     @property
     def summary_agrees(self) -> bool | None:
-        """``summary.json`` agrees with the recomputed counts (None without it)."""
+        """``summary.json`` agrees with the recomputed figures (None without it)."""
         if not self.summary_agreement:
             return None
-        return all(v["summary"] == v["verified"] for v in self.summary_agreement.values())
+        return all(_agrees(v["summary"], v["verified"]) for v in self.summary_agreement.values())
 
     def to_dict(self) -> dict[str, Any]:
         """The certificate as a JSON-ready dict."""
@@ -248,17 +281,6 @@ class Certificate:
         for c in self.checks:
             verdict = "PASS" if c.passed else "FAIL"
             lines.append(f"  {verdict}  {CHECK_TITLES[c.name]:<{width}}  {c.summary}")
-        if self.summary_agrees is not None:
-            diff = [
-                f"{k} {v['summary']} (verified {v['verified']})"
-                for k, v in self.summary_agreement.items()
-                if v["summary"] != v["verified"]
-            ]
-            lines.append(
-                "  summary.json agrees with the recomputed counts"
-                if not diff
-                else "  summary.json differs: " + ", ".join(diff)
-            )
         if self.passed:
             lines.append(f"CERTIFIED: all {len(self.checks)} checks pass")
         else:
@@ -459,7 +481,7 @@ def _at(where: dict[str, Any]) -> str:
     if not where:
         return ""
     who = where["uav"] + (f"-{where['other']}" if "other" in where else "")
-    extra = [str(where[k]) for k in ("obstacle", "state", "constraint") if k in where]
+    extra = [str(where[k]) for k in ("obstacle", "bound", "state", "constraint") if k in where]
     if where.get("states") == "resimulated":
         extra.append("re-simulated flight")
     return f" at t = {where['t']:.4g} s {who}" + (f" ({', '.join(extra)})" if extra else "")
@@ -649,12 +671,10 @@ def check_separation_sampled(scenario: Any, fl: _Flight) -> Check:
 
 
 def _is_convex(obstacle: Any) -> bool:
-    """The built-in primitives are convex sets (their signed distance is a convex function)."""
-    from swarmpc.obstacles.cylinder import Cylinder
-    from swarmpc.obstacles.hemisphere import Hemisphere
-    from swarmpc.obstacles.sphere import Sphere
-
-    return type(obstacle) in (Sphere, Cylinder, Hemisphere)
+    """The obstacle declares a convex solid (``Obstacle.convex``: its signed distance is a
+    convex function along a line); False when it does not say (a plugin, a wall with
+    openings)."""
+    return bool(getattr(obstacle, "convex", False))
 
 
 def _interval_bounds(s: np.ndarray, f: np.ndarray, length: float, convex: bool) -> np.ndarray:
@@ -715,9 +735,10 @@ def _search_segment(
 def _ccd_contact(fcl: Any, obstacle: Any, p0: np.ndarray, p1: np.ndarray) -> float | None:
     """``fcl.continuousCollide`` of a point moving p0 -> p1: first contact s in [0, 1] or None.
 
-    A hemisphere's segment is clipped to z >= z_base first (see the module docstring).
+    A hemisphere's segment is clipped to z >= z_base first (see the module docstring); an
+    obstacle of several FCL pieces gives the earliest contact with any of them.
     """
-    from swarmpc.obstacles.fcl_geometry import collision_object
+    from swarmpc.obstacles.fcl_geometry import collision_objects
     from swarmpc.obstacles.hemisphere import Hemisphere
 
     s_lo, s_hi = 0.0, 1.0
@@ -730,15 +751,24 @@ def _ccd_contact(fcl: Any, obstacle: Any, p0: np.ndarray, p1: np.ndarray) -> flo
         elif z1 < zb:
             s_hi = (zb - z0) / (z1 - z0)
     a, b = p0 + s_lo * (p1 - p0), p0 + s_hi * (p1 - p0)
-    obj = collision_object(obstacle)
-    probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform(a))
-    result = fcl.ContinuousCollisionResult()
-    fcl.continuousCollide(
-        probe, fcl.Transform(b), obj, obj.getTransform(), fcl.ContinuousCollisionRequest(), result
-    )
-    if not result.is_collide:
+    first = None
+    for obj in collision_objects(obstacle):  # several pieces (a wall): the earliest contact
+        probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform(a))
+        result = fcl.ContinuousCollisionResult()
+        fcl.continuousCollide(
+            probe,
+            fcl.Transform(b),
+            obj,
+            obj.getTransform(),
+            fcl.ContinuousCollisionRequest(),
+            result,
+        )
+        if result.is_collide:
+            tc = float(result.time_of_contact)
+            first = tc if first is None else min(first, tc)
+    if first is None:
         return None
-    return s_lo + float(result.time_of_contact) * (s_hi - s_lo)
+    return s_lo + first * (s_hi - s_lo)
 
 
 @dataclasses.dataclass
@@ -757,6 +787,9 @@ class _Continuous:
     ccd_first: dict | None = None
     by_obstacle: dict = dataclasses.field(default_factory=dict)
     lower_by_obstacle: dict = dataclasses.field(default_factory=dict)
+    #: (k, UAV, obstacle) of every step whose segment goes deeper than CLEARANCE_TOL inside
+    #: the obstacle, found by either method
+    penetrating: set = dataclasses.field(default_factory=set)
 
 
 def _t_within(fl: _Flight, k: int, s: float) -> float:
@@ -778,21 +811,31 @@ def _subsample_obstacle(
         fmin, smin, lb[k, i] = _search_segment(o, P0[k, i], P1[k, i], grid, convex)
         acc.segments_searched += 1
         acc.subsample_collisions += int(fmin < -CLEARANCE_TOL)
-        acc.by_obstacle[o.name] = min(acc.by_obstacle[o.name], fmin)
-        if fmin < acc.worst:
-            acc.worst = fmin
-            acc.where = {
-                "t": _t_within(fl, k, smin),
-                "uav": fl.names[i],
-                "obstacle": o.name,
-                "step_t": float(fl.times[k]),
-                "states": fl.label,
-            }
+        _record_minimum(acc, fl, o, int(k), int(i), fmin, smin)
     k, i = np.unravel_index(int(np.argmin(lb)), lb.shape)
     acc.lower_by_obstacle[o.name] = float(lb[k, i])
     if lb[k, i] < acc.lower_bound:
         acc.lower_bound = float(lb[k, i])
         acc.lower_where = {"step_t": float(fl.times[k]), "uav": fl.names[i], "obstacle": o.name}
+
+
+def _record_minimum(
+    acc: _Continuous, fl: _Flight, o: Any, k: int, i: int, fmin: float, smin: float
+) -> None:
+    """Fold the smallest clearance ``fmin`` (m) found at parameter ``smin`` of UAV ``i``'s step
+    ``k`` into the running figures (minimum, per obstacle, penetrating steps)."""
+    acc.by_obstacle[o.name] = min(acc.by_obstacle[o.name], fmin)
+    if fmin < -CLEARANCE_TOL:
+        acc.penetrating.add((k, i, o.name))
+    if fmin < acc.worst:
+        acc.worst = fmin
+        acc.where = {
+            "t": _t_within(fl, k, smin),
+            "uav": fl.names[i],
+            "obstacle": o.name,
+            "step_t": float(fl.times[k]),
+            "states": fl.label,
+        }
 
 
 def _ccd_obstacle(fcl: Any, acc: _Continuous, fl: _Flight, o: Any, sd: np.ndarray) -> None:
@@ -811,6 +854,7 @@ def _ccd_obstacle(fcl: Any, acc: _Continuous, fl: _Flight, o: Any, sd: np.ndarra
         acc.ccd_contacts += 1
         grid = sc + (1.0 - sc) * np.linspace(0.0, 1.0, SUBSTEPS + 1)
         fmin, smin, _ = _search_segment(o, p0, p1, grid, convex)
+        _record_minimum(acc, fl, o, int(k), int(i), fmin, smin)
         if fmin < -CLEARANCE_TOL:
             acc.ccd_collisions += 1
             if acc.ccd_first is None:
@@ -826,7 +870,8 @@ def check_clearance_continuous(scenario: Any, fl: _Flight, sd: np.ndarray) -> Ch
     """Clearance along every step's segment: FCL continuous collision and sub-sampling."""
     obs = scenario.obstacles
     if not len(obs) or fl.pos.shape[0] < 2:
-        return Check("clearance_continuous", True, "nothing to check", None, {}, {})
+        empty = {"penetrating_steps": 0, "deepest_penetration_m": 0.0, "by_obstacle_m": {}}
+        return Check("clearance_continuous", True, "nothing to check", None, {}, empty)
     fcl = require("fcl")
     acc = _Continuous()
     j, k, i = np.unravel_index(int(np.argmin(sd)), sd.shape)  # a sample is on a segment too
@@ -837,10 +882,13 @@ def check_clearance_continuous(scenario: Any, fl: _Flight, sd: np.ndarray) -> Ch
         _subsample_obstacle(acc, fl, o, sd[j], grid)
         _ccd_obstacle(fcl, acc, fl, o, sd[j])
     certified = acc.lower_bound >= -CLEARANCE_TOL
-    passed = acc.subsample_collisions == 0 and acc.ccd_collisions == 0 and certified
+    n_through = len(acc.penetrating)
+    passed = n_through == 0 and certified
     worst = acc.worst
+    deepest = max(0.0, -worst) if n_through else 0.0
     summary = (
         f"min {worst + 0.0:.3f} m{_at(acc.where)}, certified >= {acc.lower_bound:.2g} m; "
+        f"{n_through} steps through an obstacle (deepest {deepest:.3f} m); "
         f"FCL CCD: {acc.ccd_collisions} penetrations, "
         f"{acc.ccd_contacts - acc.ccd_collisions} touches"
     )
@@ -851,6 +899,8 @@ def check_clearance_continuous(scenario: Any, fl: _Flight, sd: np.ndarray) -> Ch
         "tolerance": CLEARANCE_TOL,
         "motion": "straight segment p(k) -> p(k+1) (exact for eq. 3)",
         "substeps": SUBSTEPS,
+        "penetrating_steps": n_through,
+        "deepest_penetration_m": deepest,
         "certified_lower_bound_m": acc.lower_bound,
         "lower_bound_where": acc.lower_where,
         "segments_subsampled": acc.segments_searched,
@@ -935,6 +985,67 @@ def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
     return Check("separation_continuous", n_bad == 0, summary, worst, where, detail)
 
 
+#: the sides of :meth:`Workspace.row` as ``[workspace]`` keys, and what they are
+_SIDE_NAMES = {
+    "x_min_m": "x_min",
+    "x_max_m": "x_max",
+    "y_min_m": "y_min",
+    "y_max_m": "y_max",
+    "z_min_m": "the ground",
+    "z_max_m": "the ceiling",
+}
+
+
+def check_workspace(scenario: Any, fl: _Flight) -> Check:
+    """Margins of every sample to the workspace bounds (module docstring, ``workspace``).
+
+    The margin to a side is affine along a step's segment, so its minimum over the segment is
+    at an end point: checking the samples checks the whole flight. Fails on a position outside
+    a bound (margin < -CLEARANCE_TOL) and on a margin below R^p that is deeper than at the
+    start beyond the contract tolerance (the rule of ``protection_zone``).
+    """
+    from swarmpc.framework.workspace import KEYS, UNBOUNDED
+
+    ws = getattr(scenario, "workspace", UNBOUNDED)
+    rp = float(scenario.mpc.protection_radius)
+    empty = {"bounded": False, "samples_outside": 0, "zone_intrusions": 0, "min_margin_m": None}
+    if not ws.bounded:
+        return Check("workspace", True, "unbounded: nothing to check", None, {}, empty)
+    margins = np.moveaxis(ws.margins(fl.pos), -1, 0)  # (6 sides, K + 1, n), m; inf: unbounded
+    finite = [q for q in range(len(KEYS)) if math.isfinite(ws.row()[q])]
+    margins = margins[finite]
+    keys = [KEYS[q] for q in finite]
+    clearance = margins.min(axis=0)  # (K + 1, n)
+    q, k, i = np.unravel_index(int(np.argmin(margins)), margins.shape)
+    worst = float(margins[q, k, i])
+    where = _where(fl.times, fl.names, k, i, bound=keys[q], states=fl.label)
+    tol = _contract_tolerance(scenario, fl.pos.shape[0])[None, 1:, None]
+    depth = intrusion_growth(margins, rp)  # (sides, K, n), m
+    outside = int(np.sum(clearance < -CLEARANCE_TOL))
+    n_beyond = int(np.sum(depth > tol))
+    detail = {
+        "unit": "m",
+        "bounded": True,
+        "bounds_m": {key: float(ws.row()[KEYS.index(key)]) for key in keys},
+        "protection_radius_m": rp,
+        "min_margin_m": worst,
+        "samples_outside": outside,
+        "zone_intrusions": int(np.sum(clearance < rp - METRICS_TOL)),
+        "growth_samples_metrics_rule": int(np.sum(depth > METRICS_TOL)),
+        "growth_samples_beyond_tolerance": n_beyond,
+        "tolerance_m": _contract_tolerance_detail(scenario),
+        "by_bound_m": {key: float(margins[j].min()) for j, key in enumerate(keys)},
+        "along_steps": "margins are affine along a segment: the samples hold every minimum",
+    }
+    bound = float(ws.row()[KEYS.index(keys[q])])
+    summary = (
+        f"min margin {worst + 0.0:.3f} m to {_SIDE_NAMES[keys[q]]} "
+        f"(workspace.{keys[q]} = {bound:g} m){_at(where)}; {outside} samples outside, "
+        f"{detail['zone_intrusions']} within R^p = {rp:g} m, {n_beyond} deeper than at the start"
+    )
+    return Check("workspace", outside == 0 and n_beyond == 0, summary, worst, where, detail)
+
+
 def state_checks(scenario: Any, fl: _Flight) -> list[Check]:
     """Every check of one flight except the re-simulation, in report order."""
     sd = _fcl_distances(scenario.obstacles, fl.pos, fl.times)  # (n_obs, K + 1, n)
@@ -945,6 +1056,7 @@ def state_checks(scenario: Any, fl: _Flight) -> list[Check]:
         check_separation_sampled(scenario, fl),
         check_clearance_continuous(scenario, fl, sd),
         check_separation_continuous(scenario, fl),
+        check_workspace(scenario, fl),
     ]
 
 
@@ -965,11 +1077,156 @@ def _flight(label: str, scenario: Any, times: np.ndarray, X: np.ndarray, U: np.n
     return _Flight(label, times, X, U, pos, tuple(scenario.uav_names))
 
 
+# --------------------------------------------------------------------------- flights
+
+
+def flight_checks(
+    scenario: Any, times: np.ndarray, states: np.ndarray, controls: np.ndarray
+) -> tuple[list[Check], dict[str, Check]]:
+    """Every check of :data:`FLIGHT_CHECKS` on one flight (recorded on disk or in memory).
+
+    Parameters
+    ----------
+    scenario
+        The scenario that was flown.
+    times
+        t_k (s), shape (K + 1,).
+    states
+        X(k) in the model's state order, shape (K + 1, n_uav, n_x).
+    controls
+        U(k) applied on [t_k, t_k+1), shape (K, n_uav, n_u).
+
+    Returns
+    -------
+    checks
+        The verdicts in report order; each state check is run on the re-simulated flight as
+        well when the re-simulation fails (a check fails if it fails on either flight).
+    recorded
+        The state checks of the flight as given, by name (what :func:`summary_figures` reads).
+    """
+    flight = RecordedFlight(times=np.asarray(times, dtype=float), states=states, controls=controls)
+    names = tuple(scenario.uav_names)
+    resim = resimulate(scenario, controls)
+    checks = [check_resimulation(scenario, flight, resim, names)]
+    recorded = state_checks(scenario, _flight("recorded", scenario, flight.times, states, controls))
+    if checks[0].passed:
+        checks += recorded
+    else:
+        again = state_checks(
+            scenario, _flight("resimulated", scenario, flight.times, resim, controls)
+        )
+        checks += [_merge(a, b) for a, b in zip(recorded, again, strict=True)]
+    return checks, {c.name: c for c in recorded}
+
+
+def summary_figures(checks: Mapping[str, Check]) -> dict[str, Any]:
+    """The safety figures of ``summary.json``, read from the checks of one flight.
+
+    Parameters
+    ----------
+    checks
+        The state checks of the flight by name (:func:`flight_checks`'s ``recorded``).
+
+    Returns
+    -------
+    dict
+        ``collisions``
+            Steps (k, UAV, obstacle) whose segment p(k) -> p(k+1) goes deeper than
+            :data:`CLEARANCE_TOL` into the obstacle (``clearance_continuous``: a sample inside
+            counts for the steps on either side of it).
+        ``collisions_at_samples``
+            Samples inside an obstacle (``clearance_sampled``).
+        ``deepest_penetration_m``
+            Deepest point inside an obstacle along the steps (m; 0 without a collision).
+        ``min_clearance_m``, ``clearance_by_obstacle_m``
+            Smallest clearance along the steps (m), overall and per obstacle (None and {}
+            without obstacles).
+        ``min_clearance_at_samples_m``
+            Smallest clearance at the samples (m).
+        ``protection_zone_intrusions``, ``intrusion_growth_after_start``
+            Samples closer than R^p to an obstacle, and those deeper than at the start
+            (``protection_zone``, tolerance :data:`METRICS_TOL`).
+        ``min_separation_m``, ``separation_violations``
+            Smallest UAV-UAV distance at the samples (m) and samples closer than 2 R^p
+            (``separation_sampled``; None and 0 for one UAV).
+        ``min_separation_along_steps_m``, ``separation_violations_along_steps``
+            Smallest distance along the steps (m) and steps closer than R^p
+            (``separation_continuous``).
+        ``workspace_min_margin_m``, ``workspace_violations``, ``workspace_zone_intrusions``
+            Smallest margin to a workspace bound (m; None when unbounded), samples outside
+            the bounds, samples within R^p of a bound (``workspace``).
+        ``table5_violations``
+            The counts of :func:`swarmpc.framework.metrics.table5_violations` (``table5``).
+    """
+    cs, cc = checks["clearance_sampled"], checks["clearance_continuous"]
+    sep, sep_c = checks["separation_sampled"], checks["separation_continuous"]
+    pz, ws = checks["protection_zone"].detail, checks["workspace"].detail
+    return {
+        "collisions": int(cc.detail.get("penetrating_steps", 0)),
+        "collisions_at_samples": int(cs.detail.get("collisions", 0)),
+        "deepest_penetration_m": float(cc.detail.get("deepest_penetration_m", 0.0)),
+        "min_clearance_m": cc.worst if cc.worst is not None else cs.worst,
+        "clearance_by_obstacle_m": dict(
+            cc.detail.get("by_obstacle_m") or cs.detail.get("by_obstacle_m", {})
+        ),
+        "min_clearance_at_samples_m": cs.worst,
+        "protection_zone_intrusions": int(pz.get("intrusions", 0)),
+        "intrusion_growth_after_start": int(pz.get("growth_samples_metrics_rule", 0)),
+        "min_separation_m": sep.worst,
+        "separation_violations": int(sep.detail.get("violations_metrics_rule", 0)),
+        "min_separation_along_steps_m": sep_c.worst if sep_c.worst is not None else sep.worst,
+        "separation_violations_along_steps": int(sep_c.detail.get("steps_below", 0)),
+        "workspace_min_margin_m": ws.get("min_margin_m"),
+        "workspace_violations": int(ws.get("samples_outside", 0)),
+        "workspace_zone_intrusions": int(ws.get("zone_intrusions", 0)),
+        "table5_violations": dict(checks["table5"].detail["violations"]),
+    }
+
+
+def certificate_summary(checks: Sequence[Check]) -> dict[str, Any]:
+    """The ``certificate`` object of ``summary.json``: the verdict of ``checks``.
+
+    Returns
+    -------
+    dict
+        ``{"certified": bool, "failed_checks": [name, ...], "checks": {name: {"passed": bool,
+        "worst": float | None, "summary": str}}}``, in report order.
+    """
+    return {
+        "certified": all(c.passed for c in checks),
+        "failed_checks": [c.name for c in checks if not c.passed],
+        "checks": {
+            c.name: {"passed": c.passed, "worst": c.worst, "summary": c.summary} for c in checks
+        },
+    }
+
+
 # --------------------------------------------------------------------------- summary.json
 
 
-def _summary_agreement(directory: Path, checks: dict[str, Check]) -> dict[str, dict[str, Any]]:
-    """``summary.json``'s counts next to the recomputed ones (recorded flight)."""
+def _agrees(a: Any, b: Any) -> bool:
+    """Equal JSON values; numbers within :data:`AGREEMENT_TOL` (absolute and relative)."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b
+    if isinstance(a, int | float) and isinstance(b, int | float):
+        return math.isclose(a, b, rel_tol=AGREEMENT_TOL, abs_tol=AGREEMENT_TOL)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_agrees(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_agrees(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def _summary_agreement(
+    directory: Path, recorded: Mapping[str, Check], checks: Sequence[Check]
+) -> dict[str, dict[str, Any]]:
+    """``summary.json``'s figures next to the recomputed ones: field -> ``{"summary": value
+    in summary.json or "missing", "verified": recomputed value}`` (empty without the file).
+
+    The figures of :func:`summary_figures` (``table5_violations`` by its total) come from
+    the recorded flight; ``certificate.certified`` and ``certificate.failed_checks`` from
+    ``checks`` (the flight checks, both flights when the re-simulation fails).
+    """
     path = directory / "summary.json"
     if not path.is_file():
         return {}
@@ -977,24 +1234,42 @@ def _summary_agreement(directory: Path, checks: dict[str, Check]) -> dict[str, d
         summary = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {"summary.json": {"summary": "unreadable", "verified": "a JSON object"}}
-    pz = checks["protection_zone"].detail
-    pairs = {
-        "collisions": checks["clearance_sampled"].detail.get("collisions"),
-        "protection_zone_intrusions": pz.get("intrusions"),
-        "intrusion_growth_after_start": pz.get("growth_samples_metrics_rule"),
-        "separation_violations": checks["separation_sampled"].detail.get(
-            "violations_metrics_rule", 0
-        ),
-        "table5_violations": checks["table5"].detail["violations"]["total"],
-    }
+    if not isinstance(summary, dict):
+        return {"summary.json": {"summary": "not a JSON object", "verified": "a JSON object"}}
+    figures = json_ready(summary_figures(recorded))
+    figures["table5_violations"] = figures["table5_violations"]["total"]
+    verdict = certificate_summary(checks)
+    figures["certificate.certified"] = verdict["certified"]
+    figures["certificate.failed_checks"] = verdict["failed_checks"]
     out = {}
-    for key, verified in pairs.items():
-        value = summary.get(key) if isinstance(summary, dict) else None
-        if isinstance(value, dict):
-            value = value.get("total")
-        if value is not None:
-            out[key] = {"summary": value, "verified": verified}
+    for key, verified in figures.items():
+        node: Any = summary
+        for part in key.split("."):
+            node = node.get(part, _MISSING) if isinstance(node, dict) else _MISSING
+        if key == "table5_violations" and isinstance(node, dict):
+            node = node.get("total", _MISSING)
+        out[key] = {"summary": "missing" if node is _MISSING else node, "verified": verified}
     return out
+
+
+def check_summary_agreement(agreement: Mapping[str, Mapping[str, Any]]) -> Check:
+    """Fails when a field of ``summary.json`` differs from its recomputation or is missing."""
+    if not agreement:
+        detail = {"present": False, "fields": {}, "tolerance": AGREEMENT_TOL}
+        return Check("summary_agreement", True, "no summary.json to compare", None, {}, detail)
+    diff = {k: v for k, v in agreement.items() if not _agrees(v["summary"], v["verified"])}
+    detail = {
+        "present": True,
+        "tolerance": AGREEMENT_TOL,
+        "fields": dict(agreement),
+        "differing": sorted(diff),
+    }
+    if not diff:
+        summary = f"all {len(agreement)} figures agree with the recomputed ones"
+    else:
+        shown = [f"{k} {v['summary']!r} (verified {v['verified']!r})" for k, v in diff.items()]
+        summary = f"{len(diff)} of {len(agreement)} figures differ: " + ", ".join(shown)
+    return Check("summary_agreement", not diff, summary, None, {}, detail)
 
 
 # --------------------------------------------------------------------------- entry point
@@ -1025,16 +1300,9 @@ def verify_result(directory: str | os.PathLike[str]) -> Certificate:
     scenario_path, trajectory_path = _result_files(directory)
     sc = load_scenario(scenario_path)
     rec = read_trajectory(trajectory_path, sc)
-    names = tuple(sc.uav_names)
-    resim = resimulate(sc, rec.controls)
-    checks = [check_resimulation(sc, rec, resim, names)]
-    recorded = state_checks(sc, _flight("recorded", sc, rec.times, rec.states, rec.controls))
-    if checks[0].passed:
-        checks += recorded
-    else:
-        again = state_checks(sc, _flight("resimulated", sc, rec.times, resim, rec.controls))
-        checks += [_merge(a, b) for a, b in zip(recorded, again, strict=True)]
-    by_name = {c.name: c for c in recorded}
+    checks, recorded = flight_checks(sc, rec.times, rec.states, rec.controls)
+    agreement = _summary_agreement(directory, recorded, checks)
+    checks.append(check_summary_agreement(agreement))
     return Certificate(
         directory=str(directory),
         scenario=sc.name,
@@ -1042,5 +1310,5 @@ def verify_result(directory: str | os.PathLike[str]) -> Certificate:
         steps=rec.steps,
         dt=sc.dt,
         checks=tuple(checks),
-        summary_agreement=_summary_agreement(directory, by_name),
+        summary_agreement=agreement,
     )

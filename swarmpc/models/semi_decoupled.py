@@ -197,6 +197,15 @@ class SemiDecoupledModel(MotionModel):
         )
 
     @staticmethod
+    def continuation(x, u_last, x_last, mp):
+        """Safety continuation beyond N_p (docs/safety.md): the speed command held, the yaw and
+        altitude commands held *relative* to the state, so that a turn goes on at a constant
+        rate and a climb at a constant vertical speed (eq. 3: psi' - psi and lambda follow
+        psi_c - psi and z_c - z). Holding the absolute commands (eq. 9) would end every turn
+        and level every climb off within a few samples."""
+        return (u_last[0], x[3] + (u_last[1] - x_last[3]), x[4] + (u_last[2] - x_last[4]))
+
+    @staticmethod
     def constraint_rows(x, xn, u, mp):
         """Eq. 5 as rows ``g <= 0``: rates of v, psi, lambda, then bounds of the next state."""
         tau = mp[0]
@@ -252,6 +261,117 @@ class SemiDecoupledModel(MotionModel):
         z_hi = fmin(z + bz * (lam / bl + mp[14]), z + bz / tau * (mp[11] - keep))
         z_hi = fmax(z_hi, z_lo)
         return (v_lo, v_hi, p_lo, p_hi, z_lo, z_hi)
+
+    # --- margins for measurement errors and stale plans (swarmpc.framework.faults) -------
+    def tightened(self, position_error_m: float, dt: float) -> SemiDecoupledModel:
+        """The model to plan with when the measured position is off by up to
+        ``position_error_m`` per axis, so that eq. 5 and Table 5 hold on the *true* state.
+
+        The admissible box of eq. 5 (:meth:`control_box`) is computed at the measured state
+        ``x^ = x + e`` (only x, y, z are measured with an error; v, psi, lambda are not).
+        Through eq. 3:
+
+        * ``v(k+1) = v + (v_c - v) tau / beta_v`` and ``psi(k+1) = psi + (psi_c - psi) tau /
+          beta_psi`` do not involve x, y, z: ``dv_max``, ``dpsi_max`` and the speed and yaw
+          bounds are unchanged (an x or y error has no effect on any Table 5 quantity);
+        * ``lambda(k+1) = lambda + (z_c - z) tau / beta_z - lambda tau / beta_lambda``: with
+          the box computed at ``z^ = z + e_z`` the true vertical rate is
+          ``(lambda(k+1) - lambda) / tau = (z_c - z^) / beta_z - lambda / beta_lambda +
+          e_z / beta_z`` and the true ``lambda(k+1)`` is the planned one plus
+          ``e_z tau / beta_z``.
+
+        With ``|e_z| <= E = position_error_m`` the limits that keep Table 5 on the true state
+        for any admissible command of the tightened box are therefore exactly::
+
+            dlambda_max' = dlambda_max - E / beta_z
+            lambda_max'  = lambda_max  - E tau / beta_z
+            lambda_min'  = lambda_min  + E tau / beta_z
+
+        (paper values, E = 0.8 m, tau = 0.5 s: 3.2 m/s^2 and +-4.6 m/s).
+
+        Parameters
+        ----------
+        position_error_m
+            Bound E (m, >= 0) on the measurement error of each position axis.
+        dt
+            Sample period tau (s).
+
+        Returns
+        -------
+        SemiDecoupledModel
+            ``dataclasses.replace`` of this model with the three limits above.
+
+        Raises
+        ------
+        ConfigurationError
+            If the error leaves no admissible vertical rate or speed
+            (``dlambda_max' <= 0`` or ``lambda_min' >= lambda_max'``).
+        """
+        from swarmpc.framework.errors import ConfigurationError
+
+        e = float(position_error_m)
+        if not (math.isfinite(e) and e >= 0):
+            raise ConfigurationError(f"must be a finite number >= 0, got {e!r}", "position_error")
+        if e == 0:
+            return self
+        dl = self.dlambda_max - e / self.beta_z
+        shrink = e * float(dt) / self.beta_z
+        lo, hi = self.lambda_min + shrink, self.lambda_max - shrink
+        if not (dl > 0 and lo < hi):
+            raise ConfigurationError(
+                f"a position error of {e:g} m leaves no admissible vertical rate (eq. 3: "
+                f"dlambda_max - E / beta_z = {dl:g} m/s^2, lambda in [{lo:g}, {hi:g}] m/s)",
+                "position_noise_m",
+            )
+        return dataclasses.replace(self, dlambda_max=dl, lambda_min=lo, lambda_max=hi)
+
+    def velocity_change_bounds(self) -> tuple[float, float]:
+        """Bounds on how fast and how far the velocity vector of eq. 3 can change (Table 5).
+
+        The position moves by ``tau w(k)`` per sample with ``w = (v sin psi, v cos psi,
+        lambda)``. Under the rate limits of eq. 5, between two samples
+        ``|v1 e(psi1) - v0 e(psi0)|^2 = (v1 - v0)^2 + 2 v0 v1 (1 - cos(psi1 - psi0))
+        <= (dv_max tau)^2 + (v_max dpsi_max tau)^2`` (``1 - cos x <= x^2 / 2``) and
+        ``|lambda1 - lambda0| <= dlambda_max tau``.
+
+        Returns
+        -------
+        a_max : float
+            ``hypot(dv_max, v_max dpsi_max, dlambda_max)`` (m/s^2): ``|w(k+1) - w(k)| <=
+            a_max tau`` (paper: 6.23 m/s^2).
+        c_max : float
+            ``hypot(2 v_max, lambda_max - lambda_min)`` (m/s): the largest difference of two
+            admissible velocity vectors (paper: 31.6 m/s).
+        """
+        a_h = math.hypot(self.dv_max, self.v_max * self.dpsi_max)
+        return (
+            math.hypot(a_h, self.dlambda_max),
+            math.hypot(2.0 * self.v_max, self.lambda_max - self.lambda_min),
+        )
+
+    def measured_position_drift(self, dt: float, n: int) -> float:
+        """Gain of a z measurement error on a constant-velocity prediction ``n`` samples on.
+
+        A UAV that planned at sample m from ``z^ = z + e`` and applied its first command
+        is, at m + 1, at the planned z minus e (``z(k+1) = z + lambda tau`` does not involve
+        the command) with ``lambda(m+1)`` larger than planned by ``e tau / beta_z`` (eq. 3).
+        Continued at its velocity of m + 1, its z at m + n is off the planned continuation
+        by ``-e (1 - (n - 1) tau^2 / beta_z)``; x and y are off by exactly ``-e_x``,
+        ``-e_y`` (eq. 3 moves them with v and psi only).
+
+        Parameters
+        ----------
+        dt
+            Sample period tau (s).
+        n
+            Samples after the planning sample (>= 1).
+
+        Returns
+        -------
+        float
+            ``|1 - (n - 1) tau^2 / beta_z|`` (dimensionless).
+        """
+        return abs(1.0 - (int(n) - 1) * float(dt) ** 2 / self.beta_z)
 
     def hold_control(self, x: np.ndarray) -> np.ndarray:
         """Hold speed, yaw and altitude: ``[v, psi, z + beta_z lambda / beta_lambda]``.

@@ -26,11 +26,13 @@ class Cylinder(KeyTable, Obstacle):
     """A vertical cylinder of ``radius`` (m) around (x, y), occupying 0 <= z <= height.
 
     ``height = inf`` is a cylinder of unlimited height (occupying every z).
-    Parameter row: ``[x, y, radius, height (0 if infinite), is_infinite, 0, 0, 0]``.
+    Parameter row: ``[x, y, radius, height (0 if infinite), is_infinite]``, padded with zeros
+    to ``PARAM_WIDTH``.
     """
 
     kind: ClassVar[str] = "cylinder"
     threat_rank: ClassVar[int] = 1
+    convex: ClassVar[bool] = True
 
     name: str = "cylinder"
     x: float
@@ -65,9 +67,7 @@ class Cylinder(KeyTable, Obstacle):
 
     def parameter_row(self) -> np.ndarray:
         h = 0.0 if self.infinite else self.height
-        return np.array(
-            [self.x, self.y, self.radius, h, 1.0 if self.infinite else 0.0, 0, 0, 0], dtype=float
-        )
+        return self.padded_row([self.x, self.y, self.radius, h, 1.0 if self.infinite else 0.0])
 
     @staticmethod
     def sdf(px, py, pz, prm):

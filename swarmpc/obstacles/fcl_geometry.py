@@ -6,8 +6,12 @@ and validation can check one against the other.
 
 API
 ---
+:func:`fcl_pieces`
+    The obstacle's ``fcl_geometry()`` as a list of ``(geometry, fcl.Transform)`` pieces.
+:func:`collision_objects`
+    One ``fcl.CollisionObject`` per piece, cached per obstacle; their union is the solid.
 :func:`collision_object`
-    The obstacle's ``fcl.CollisionObject`` (from ``fcl_geometry()``), cached per obstacle.
+    The first of them (the whole solid for a single-piece obstacle).
 :func:`fcl_signed_distance`
     Signed distance of points (..., 3) to the obstacle's surface (m), negative inside.
 :func:`fcl_collides`
@@ -31,6 +35,15 @@ subtracted).
   Measured agreement with the analytic sdf: 1.0e-7 m inside finite cylinders, where the
   analytic sdf is the one that is off (it adds ``sqrt(NORM_EPS2)`` = 1e-7 m inside; FCL gives
   e.g. exactly -2 at 2 m inside the side), 2e-14 m otherwise.
+* Boxes (:class:`~swarmpc.obstacles.box.Box`, turned by their yaw through the piece's
+  rotation) use FCL's sphere-box narrow phase, closed form as well: measured agreement with
+  the analytic sdf 1e-12 m outside, 1e-7 m inside.
+* Several pieces (a wall: one ``fcl.Box`` per solid rectangle around its openings): the
+  distance outside is the smallest distance to a piece, which is the exact distance to their
+  union. Inside, FCL gives minus the largest penetration depth into one piece; where pieces
+  meet that is less deep than the exact depth into the union (the analytic wall sdf is exact
+  inside as well), so the two agree outside and in sign, and inside a thin wall also in
+  value (the nearest face is then a face of every piece containing the point).
 * Infinite cylinders are the long finite ``fcl.Cylinder`` of ``FCL_INFINITE_HEIGHT`` built by
   :meth:`Cylinder.fcl_geometry`; exact for any |z| well below 1e5 m.
 * Hemisphere (upper half-ball H = ball B intersected with {z >= z_b}): FCL has no such
@@ -72,39 +85,88 @@ from swarmpc.obstacles.hemisphere import Hemisphere
 
 @dataclasses.dataclass(frozen=True)
 class _Parts:
-    """FCL objects of one obstacle: the main object, and for a hemisphere the base pieces."""
+    """FCL objects of one obstacle: one object per piece, and for a hemisphere the base
+    pieces."""
 
-    main: Any
+    objects: tuple[Any, ...]
     base_slab: Any = None  # hemisphere: cylinder on z_b <= z <= z_b + R
     upper_half: Any = None  # hemisphere: half-space z >= z_b
     base_z: float = 0.0
+
+    @property
+    def main(self) -> Any:
+        return self.objects[0]
 
 
 def _fcl() -> Any:
     return require("fcl")
 
 
+def _transform(fcl: Any, piece: Any) -> tuple[Any, Any]:
+    """``(geometry, translation)`` or ``(geometry, rotation, translation)`` -> (geometry,
+    fcl.Transform); ValueError when malformed."""
+    if not isinstance(piece, tuple | list) or len(piece) not in (2, 3) or piece[0] is None:
+        raise ValueError(
+            "a piece must be (geometry, translation (3,)) or (geometry, rotation (3, 3), "
+            f"translation (3,)), got {piece!r}"
+        )
+    t = np.asarray(piece[-1], dtype=float)
+    if t.shape != (3,) or not np.all(np.isfinite(t)):
+        raise ValueError(f"translation must be 3 finite numbers, got {piece[-1]!r}")
+    if len(piece) == 2:
+        return piece[0], fcl.Transform(t)
+    r = np.asarray(piece[1], dtype=float)
+    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+        raise ValueError(f"rotation must be a finite (3, 3) matrix, got {piece[1]!r}")
+    if not np.allclose(r @ r.T, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0.0:
+        raise ValueError(f"rotation must be a proper rotation matrix, got {piece[1]!r}")
+    return piece[0], fcl.Transform(r, t)
+
+
+def fcl_pieces(obstacle: Obstacle) -> list[tuple[Any, Any]]:
+    """The obstacle's ``fcl_geometry()`` as pieces ``(geometry, fcl.Transform)``.
+
+    ``fcl_geometry()`` returns one piece or a list of pieces, each ``(geometry, translation
+    (3,))`` or ``(geometry, rotation (3, 3), translation (3,))`` (see
+    :meth:`swarmpc.framework.protocols.Obstacle.fcl_geometry`); ValueError when malformed or
+    empty.
+    """
+    fcl = _fcl()
+    res = obstacle.fcl_geometry()
+    pieces = list(res) if isinstance(res, list) else [res]
+    if not pieces:
+        raise ValueError("fcl_geometry() returned no piece")
+    return [_transform(fcl, piece) for piece in pieces]
+
+
 @functools.lru_cache(maxsize=256)
 def _parts(obstacle: Obstacle) -> _Parts:
     fcl = _fcl()
-    geom, translation = obstacle.fcl_geometry()
-    main = fcl.CollisionObject(geom, fcl.Transform(np.asarray(translation, dtype=float)))
+    objects = tuple(fcl.CollisionObject(g, tf) for g, tf in fcl_pieces(obstacle))
     if not isinstance(obstacle, Hemisphere):
-        return _Parts(main=main)
+        return _Parts(objects=objects)
     r, zb = float(obstacle.radius), float(obstacle.z)
     slab = fcl.CollisionObject(
         fcl.Cylinder(r, r), fcl.Transform(np.array([obstacle.x, obstacle.y, zb + 0.5 * r]))
     )
     # fcl.Halfspace(n, d) is {p : n . p <= d}; n = -e_z, d = -z_b gives {z >= z_b}
     half = fcl.CollisionObject(fcl.Halfspace(np.array([0.0, 0.0, -1.0]), -zb), fcl.Transform())
-    return _Parts(main=main, base_slab=slab, upper_half=half, base_z=zb)
+    return _Parts(objects=objects, base_slab=slab, upper_half=half, base_z=zb)
+
+
+def collision_objects(obstacle: Obstacle) -> tuple[Any, ...]:
+    """One ``fcl.CollisionObject`` per piece of ``fcl_geometry()`` (cached); their union is
+    the solid (for a hemisphere: the full sphere, see :func:`collision_object`)."""
+    return _parts(obstacle).objects
 
 
 def collision_object(obstacle: Obstacle) -> Any:
-    """The obstacle's ``fcl.CollisionObject`` built from ``fcl_geometry()`` (cached).
+    """The first ``fcl.CollisionObject`` of the obstacle (cached): the whole solid for a
+    single-piece obstacle.
 
     For a hemisphere this is the full sphere (FCL has no half-ball); use
-    :func:`fcl_signed_distance` and :func:`fcl_collides` for the exact half-ball.
+    :func:`fcl_signed_distance` and :func:`fcl_collides` for the exact half-ball, and
+    :func:`collision_objects` for an obstacle of several pieces.
     """
     return _parts(obstacle).main
 
@@ -127,8 +189,10 @@ def _penetration(fcl: Any, obj: Any, probe: Any) -> float:
 def _signed_distance_one(fcl: Any, parts: _Parts, probe: Any, point: np.ndarray) -> float:
     probe.setTranslation(point)
     if parts.base_slab is None:
-        d = _distance(fcl, parts.main, probe)
-        return d if d > 0.0 else -_penetration(fcl, parts.main, probe)
+        d = min(_distance(fcl, obj, probe) for obj in parts.objects)
+        if d > 0.0:
+            return d
+        return -max(_penetration(fcl, obj, probe) for obj in parts.objects)
     # hemisphere
     if point[2] < parts.base_z:
         return _distance(fcl, parts.base_slab, probe)
@@ -158,17 +222,20 @@ def fcl_signed_distance(obstacle: Obstacle, points: np.ndarray) -> np.ndarray:
 def fcl_collides(obstacle: Obstacle, center: np.ndarray, radius: float) -> bool:
     """Does the ball of ``radius`` (m) centred at ``center`` (3,) intersect the obstacle?
 
-    ``fcl.collide`` of an ``fcl.Sphere(radius)`` with the obstacle; for a hemisphere with the
-    sphere when the centre is at or above the base plane, else with the base slab (exact
-    half-ball test, module docstring).
+    ``fcl.collide`` of an ``fcl.Sphere(radius)`` with each piece of the obstacle; for a
+    hemisphere with the sphere when the centre is at or above the base plane, else with the
+    base slab (exact half-ball test, module docstring).
     """
     fcl = _fcl()
     c = np.asarray(center, dtype=float).reshape(3)
     if not radius >= 0.0:
         raise ValueError(f"radius must be >= 0, got {radius!r}")
     parts = _parts(obstacle)
-    target = parts.main
+    targets = parts.objects
     if parts.base_slab is not None and c[2] < parts.base_z:
-        target = parts.base_slab
+        targets = (parts.base_slab,)
     ball = fcl.CollisionObject(fcl.Sphere(float(radius)), fcl.Transform(c))
-    return bool(fcl.collide(target, ball, fcl.CollisionRequest(), fcl.CollisionResult()) > 0)
+    return any(
+        fcl.collide(target, ball, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+        for target in targets
+    )

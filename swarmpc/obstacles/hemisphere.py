@@ -26,11 +26,12 @@ from swarmpc.obstacles._common import Key, KeyTable
 class Hemisphere(KeyTable, Obstacle):
     """Upper half-ball of ``radius`` (m) with base centre (x, y, z) (m).
 
-    Parameter row: ``[x, y, z, radius, 0, 0, 0, 0]``.
+    Parameter row: ``[x, y, z, radius]``, padded with zeros to ``PARAM_WIDTH``.
     """
 
     kind: ClassVar[str] = "hemisphere"
     threat_rank: ClassVar[int] = 2
+    convex: ClassVar[bool] = True
 
     name: str = "hemisphere"
     x: float
@@ -59,7 +60,7 @@ class Hemisphere(KeyTable, Obstacle):
         }
 
     def parameter_row(self) -> np.ndarray:
-        return np.array([self.x, self.y, self.z, self.radius, 0, 0, 0, 0], dtype=float)
+        return self.padded_row([self.x, self.y, self.z, self.radius])
 
     @staticmethod
     def sdf(px, py, pz, prm):

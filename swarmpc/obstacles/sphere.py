@@ -23,11 +23,12 @@ from swarmpc.obstacles._common import Key, KeyTable
 class Sphere(KeyTable, Obstacle):
     """A ball of radius ``radius`` (m) centred at (x, y, z) (m).
 
-    Parameter row: ``[x, y, z, radius, 0, 0, 0, 0]``.
+    Parameter row: ``[x, y, z, radius]``, padded with zeros to ``PARAM_WIDTH``.
     """
 
     kind: ClassVar[str] = "sphere"
     threat_rank: ClassVar[int] = 3  # section 3.3 rule 1: sphere > hemisphere > cylinder
+    convex: ClassVar[bool] = True
 
     name: str = "sphere"
     x: float
@@ -56,7 +57,7 @@ class Sphere(KeyTable, Obstacle):
         }
 
     def parameter_row(self) -> np.ndarray:
-        return np.array([self.x, self.y, self.z, self.radius, 0, 0, 0, 0], dtype=float)
+        return self.padded_row([self.x, self.y, self.z, self.radius])
 
     @staticmethod
     def sdf(px, py, pz, prm):

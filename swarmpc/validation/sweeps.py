@@ -1,32 +1,36 @@
-"""Safety sweeps (issue 7): communication faults, and randomised obstacle fields.
+"""Safety sweeps: communication faults, and seeded courses certified run by run.
 
 Fault sweep (``swarmpc validate --faults``)
-    The scenario (default: the paper's) flown with ``packet_loss`` in ``losses`` and
-    ``delay_steps`` in ``delays`` (every combination, :mod:`swarmpc.framework.faults`, noise
-    ``position_noise_m``), one run per cell: min separation, separation violations (pairs
-    closer than 2 R^p), collisions (samples inside an obstacle), Table 5 violations and the
-    formation error (mean and final, horizontal), against loss rate and delay, with a figure.
+    The scenario (default: the paper's) flown with ``packet_loss`` in ``losses``,
+    ``delay_steps`` in ``delays`` and ``position_noise_m`` in ``noises`` (every combination;
+    the other ``[faults]`` keys, e.g. the margins, are the scenario's;
+    :mod:`swarmpc.framework.faults`), one run per cell: min separation, separation
+    violations (pairs closer than 2 R^p), collisions (samples inside an obstacle), Table 5
+    violations, all on the true states, the formation error (mean and final, horizontal)
+    and the steps without a plan that holds every hard row, against loss rate, delay and
+    noise, with a figure.
 
-Safety sweep (``python -m swarmpc.validation.sweeps safety``)
-    Seeded generated obstacle fields (:mod:`swarmpc.framework.generator`: N UAVs, M
-    obstacles, ``duration_s``); every obstacle keeps the generator's corridor clearance
-    (>= R^p + 3 m) from the leader's path, so no field blocks the leader's corridor outright;
-    a seed for which the generator cannot place the obstacles under its rules is excluded and
-    listed (``--seeds N`` flies the first N seeds the generator accepts). Per solver and
-    seed: collisions, separation violations and Table 5 violations; a run is safe when all
-    three are zero. The report gives the share of safe runs per solver
-    and lists every failing seed.
+Safety sweep (``swarmpc sweep safety``, ``python -m swarmpc.validation.sweeps safety``)
+    Seeded courses of each family (:mod:`swarmpc.framework.courses`; ``field``: the obstacle
+    fields of :mod:`swarmpc.framework.generator`, N UAVs and M obstacles, 30 s) flown by each
+    solver in closed loop, written as result directories and certified with
+    :func:`swarmpc.framework.verify.verify_result`; a seed whose course the generator cannot
+    place is excluded and listed (``--seeds N`` flies the first N seeds it accepts). Per
+    family and solver: runs, certified runs, collisions, separation violations, protection-zone
+    intrusions, Table 5 violations, formation regained (and the median time to regain), and
+    the failing seeds with the first failing check (``safety.json``, ``safety.csv``,
+    ``safety.md``).
 
 Every run is an independent task on a :class:`concurrent.futures.Executor`.
 """
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import sys
-from collections.abc import Sequence
-from concurrent.futures import Executor
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +38,7 @@ from swarmpc.framework.errors import ConfigurationError
 
 LOSSES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 DELAYS = (0, 1, 2, 3, 4)
+NOISES = (0.0,)
 FAULT_COLUMNS = (
     "packet_loss",
     "delay_steps",
@@ -45,19 +50,37 @@ FAULT_COLUMNS = (
     "table5_violations",
     "formation_error_mean_m",
     "formation_error_final_m",
+    "infeasible_steps",
     "plans_lost",
     "plans_sent",
 )
+#: families of the safety sweep: the course families and the generator's obstacle fields
+SAFETY_FAMILIES = ("forest", "walls", "urban", "movers", "mixed", "field")
+#: mission length (s) of a ``field`` when the sweep gives none
+FIELD_DURATION_S = 30.0
+#: a family whose generator refuses more than this many seeds per seed flown is an error
+MAX_REFUSED_SHARE = 10
 SAFETY_COLUMNS = (
+    "family",
     "seed",
     "solver",
-    "safe",
+    "certified",
+    "first_failed_check",
     "collisions",
     "separation_violations",
+    "zone_intrusions",
     "table5_violations",
     "min_clearance_m",
+    "min_clearance_continuous_m",
     "min_separation_m",
+    "formation_losses",
+    "formation_regained",
+    "regain_time_median_s",
     "infeasible_steps",
+    "steps",
+    "wall_time_s",
+    "directory",
+    "error",
 )
 
 
@@ -78,13 +101,15 @@ def _metrics(run: Any) -> dict[str, Any]:
 
 
 def fault_task(scenario: Any, loss: float, delay: int, noise: float, seed: int) -> dict:
-    """One closed-loop run of ``scenario`` over a faulty channel."""
+    """One closed-loop run of ``scenario`` over a faulty channel (the scenario's other
+    ``[faults]`` keys kept)."""
     import dataclasses
 
-    from swarmpc.framework.faults import FaultSettings
     from swarmpc.framework.simulator import simulate
 
-    faults = FaultSettings(packet_loss=loss, delay_steps=delay, position_noise_m=noise, seed=seed)
+    faults = dataclasses.replace(
+        scenario.faults, packet_loss=loss, delay_steps=delay, position_noise_m=noise, seed=seed
+    )
     run = simulate(dataclasses.replace(scenario, faults=faults))
     comm = run.comm or {"sent": 0, "lost": 0}
     row = {"packet_loss": loss, "delay_steps": delay, "position_noise_m": noise}
@@ -98,86 +123,37 @@ def fault_sweep(
     *,
     losses: Sequence[float] = LOSSES,
     delays: Sequence[int] = DELAYS,
-    noise: float = 0.0,
+    noises: Sequence[float] = NOISES,
     seed: int = 0,
     executor: Executor | None = None,
 ) -> list[dict[str, Any]]:
-    """Rows of :func:`fault_task` over the loss x delay grid (loss-major order)."""
-    cells = [(float(p), int(d)) for p in losses for d in delays]
-    for p, d in cells:
+    """Rows of :func:`fault_task` over the noise x loss x delay grid (in that order).
+
+    Parameters
+    ----------
+    scenario
+        The scenario flown in every cell.
+    losses, delays, noises
+        Packet-loss rates in [0, 1], delays (samples, >= 0) and position-noise standard
+        deviations (m, >= 0).
+    seed
+        Seed of the fault draws.
+    executor
+        Runs the cells (None: one after the other in this process).
+    """
+    cells = [(float(p), int(d), float(s)) for s in noises for p in losses for d in delays]
+    for p, d, s in cells:
         if not 0.0 <= p <= 1.0:
             raise ConfigurationError(f"must be in [0, 1], got {p}", "losses")
         if d < 0:
             raise ConfigurationError(f"must be >= 0, got {d}", "delays")
+        if not s >= 0:
+            raise ConfigurationError(f"must be >= 0, got {s}", "noises")
     args = ([scenario] * len(cells), [c[0] for c in cells], [c[1] for c in cells])
-    rest = ([noise] * len(cells), [seed] * len(cells))
+    rest = ([c[2] for c in cells], [seed] * len(cells))
     if executor is None:
         return [fault_task(*a) for a in zip(*args, *rest, strict=True)]
     return list(executor.map(fault_task, *args, *rest))
-
-
-def safety_task(seed: int, solver: str, n_uav: int, n_obstacles: int, duration_s: float) -> dict:
-    """One generated field flown by ``solver``; ``{"excluded": reason}`` if not generated."""
-    from swarmpc.framework.generator import generate_scenario
-    from swarmpc.framework.scenario import scenario_from_dict
-    from swarmpc.framework.simulator import simulate
-
-    try:
-        table = generate_scenario(n_uav, n_obstacles, seed=seed, duration_s=duration_s)
-    except ConfigurationError as exc:
-        return {"seed": seed, "solver": solver, "excluded": str(exc)}
-    run = simulate(scenario_from_dict(table), solver_name=solver)
-    row = {"seed": seed, "solver": solver}
-    row.update(_metrics(run))
-    row["safe"] = (
-        row["collisions"] == 0
-        and row["separation_violations"] == 0
-        and row["table5_violations"] == 0
-    )
-    return row
-
-
-def generated_seeds(
-    n_fields: int, n_uav: int, n_obstacles: int, duration_s: float
-) -> tuple[list[int], list[int]]:
-    """The first ``n_fields`` seeds (from 0) whose field the generator can place, and the
-    seeds it refused on the way (excluded, listed in the report)."""
-    from swarmpc.framework.generator import generate_scenario
-
-    kept: list[int] = []
-    refused: list[int] = []
-    seed = 0
-    while len(kept) < n_fields:
-        try:
-            generate_scenario(n_uav, n_obstacles, seed=seed, duration_s=duration_s)
-            kept.append(seed)
-        except ConfigurationError:
-            refused.append(seed)
-        seed += 1
-    return kept, refused
-
-
-def safety_sweep(
-    seeds: Sequence[int],
-    solvers: Sequence[str],
-    *,
-    n_uav: int = 6,
-    n_obstacles: int = 6,
-    duration_s: float = 30.0,
-    executor: Executor | None = None,
-) -> list[dict[str, Any]]:
-    """Rows of :func:`safety_task` for every (solver, seed)."""
-    tasks = [(int(s), name) for name in solvers for s in seeds]
-    cols = (
-        [t[0] for t in tasks],
-        [t[1] for t in tasks],
-        [n_uav] * len(tasks),
-        [n_obstacles] * len(tasks),
-        [float(duration_s)] * len(tasks),
-    )
-    if executor is None:
-        return [safety_task(*a) for a in zip(*cols, strict=True)]
-    return list(executor.map(safety_task, *cols))
 
 
 # --------------------------------------------------------------------------- reports
@@ -187,40 +163,150 @@ def _write(path: Path, text: str | bytes) -> None:
     atomic_write(path, text)
 
 
-def write_fault_report(rows: Sequence[dict], out: Path, command: str, rp: float) -> Path:
-    """``faults.csv``, ``faults.png`` and ``faults.md`` in ``out``."""
+def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
+    """The margin rules of :mod:`swarmpc.framework.faults` with the scenario's numbers."""
+    import dataclasses
+    import math
+
+    from swarmpc.framework.faults import FaultSettings
+    from swarmpc.validation.report import md_table
+
+    f = getattr(scenario, "faults", None) or FaultSettings()
+    model, dt = scenario.model, scenario.dt
+    rule = dataclasses.replace(f, position_noise_m=0.0).margin_rule(model, dt)
+    a_max, c_max = rule.a_max, rule.c_max
+    ages = range(0, 6)
+    lines = [
+        "## Margins (`swarmpc.framework.faults`)",
+        "",
+        f"Stale plans: `stale_margin = {f.stale_margin!r}`, "
+        f"`stale_margin_cap_m = {f.stale_margin_cap_m:g}`. A plan a samples old faces the "
+        "receiver's first controlled sample n = a + 1 samples after it was made; the sender "
+        "flew its first command, then may have re-planned: with |w(k+1) - w(k)| <= a_max tau "
+        f"(a_max = hypot(dv_max, v_max dpsi_max, dlambda_max) = {a_max:.2f} m/s^2) and "
+        f"|w - w'| <= c_max = hypot(2 v_max, lambda_max - lambda_min) = {c_max:.1f} m/s "
+        "(Table 5, eq. 5) it is within D_reach(n) = tau sum_{l=2}^{n-1} min(c_max, a_max tau "
+        "(l - 1)) of the constant-velocity continuation of its plan, plus the plan's own "
+        "deviation from that continuation (its accelerations and the extrapolation).",
+        "",
+        md_table(
+            ["plan age (samples)", *[str(a) for a in ages]],
+            [["D_reach (m)", *[f"{rule.reach(a + 1):.2f}" for a in ages]]],
+        ),
+        "",
+        "Noise (per-axis bound E = noise_bound_sigmas sigma, "
+        f"noise_bound_sigmas = {f.noise_bound_sigmas:g}; the simulated noise is clipped there): "
+        "the controllers plan with R^p + sqrt(3) E (own position: obstacles, workspace, and "
+        "twice in the separation: own error and the offset of a received plan) plus "
+        "E sqrt(2 + g(n)^2) per plan (the sender's error when it planned, g(n) = |1 - (n - 1) "
+        "tau^2 / beta_z|), and with the limits of eq. 3 tightened: x, y errors do not enter v, "
+        "psi or lambda; a z error e enters the vertical rate as e / beta_z and lambda(k+1) as "
+        "e tau / beta_z, so dlambda_max' = dlambda_max - E / beta_z and lambda_max' = "
+        "lambda_max - E tau / beta_z (lambda_min' likewise).",
+        "",
+    ]
+    rows = []
+    for s in noises:
+        if s <= 0:
+            continue
+        fs = dataclasses.replace(f, position_noise_m=float(s), delay_steps=0)
+        m, st = fs.controller_view(model, scenario.mpc, dt)
+        e = fs.noise_bound_m
+        rows.append(
+            [
+                f"{s:g}",
+                f"{e:.2f}",
+                f"{st.protection_radius:.2f}",
+                f"{e * math.sqrt(3.0):.2f}",
+                f"{m.dlambda_max:.2f}",
+                f"[{m.lambda_min:.2f}, {m.lambda_max:.2f}]",
+                f"{math.degrees(m.dpsi_max):g} / {m.dv_max:g}",
+            ]
+        )
+    if rows:
+        lines += [
+            md_table(
+                [
+                    "noise sigma (m)",
+                    "E (m)",
+                    "planned R^p (m)",
+                    "sender noise margin, n = 1 (m)",
+                    "dlambda_max' (m/s^2)",
+                    "lambda bounds' (m/s)",
+                    "dpsi_max (deg/s) / dv_max (m/s^2), unchanged",
+                ],
+                rows,
+            ),
+            "",
+        ]
+    return lines
+
+
+def write_fault_report(
+    rows: Sequence[dict], out: Path, command: str, rp: float, scenario: Any = None
+) -> Path:
+    """``faults.csv``, ``faults.png`` and ``faults.md`` in ``out``.
+
+    Parameters
+    ----------
+    rows
+        Rows of :func:`fault_sweep`.
+    out
+        Report directory (created).
+    command
+        The command line quoted in the report.
+    rp
+        R^p (m) of the scenario: separation is violated below 2 R^p.
+    scenario
+        The scenario swept; when given, the report lists its margin rules and numbers.
+    """
     from swarmpc.validation.report import csv_text, md_table
 
     out.mkdir(parents=True, exist_ok=True)
     _write(out / "faults.csv", csv_text(FAULT_COLUMNS, rows))
     _fault_figure(rows, out / "faults.png", rp)
+    ok = [
+        r
+        for r in rows
+        if r["separation_violations"] == 0 and r["collisions"] == 0 and r["table5_violations"] == 0
+    ]
+    noises = sorted({float(r["position_noise_m"]) for r in rows})
     body = [
         "# Communication-fault sweep",
         "",
         f"Command: `{command}`",
         "",
-        f"One closed-loop run per cell; separation is violated below 2 R^p = {2 * rp:g} m.",
+        f"One closed-loop run per cell; separation is violated below 2 R^p = {2 * rp:g} m. "
+        "Separation, clearance and Table 5 are measured on the true states. "
+        f"{len(ok)} of {len(rows)} cells keep separation >= 2 R^p with 0 collisions and 0 "
+        "Table 5 violations.",
         "",
         md_table(
             [
+                "noise (m)",
                 "loss",
                 "delay (steps)",
                 "min separation (m)",
                 "separation violations",
                 "collisions",
+                "min clearance (m)",
                 "Table 5 violations",
                 "formation error mean / final (m)",
+                "steps without a feasible plan",
                 "plans lost",
             ],
             [
                 [
+                    f"{r['position_noise_m']:g}",
                     f"{r['packet_loss']:g}",
                     r["delay_steps"],
                     f"{r['min_separation_m']:.2f}",
                     r["separation_violations"],
                     r["collisions"],
+                    f"{r['min_clearance_m']:.2f}",
                     r["table5_violations"],
                     f"{r['formation_error_mean_m']:.2f} / {r['formation_error_final_m']:.2f}",
+                    r.get("infeasible_steps", ""),
                     f"{r['plans_lost']} / {r['plans_sent']}",
                 ]
                 for r in rows
@@ -230,143 +316,478 @@ def write_fault_report(rows: Sequence[dict], out: Path, command: str, rp: float)
         "![fault sweep](faults.png)",
         "",
     ]
+    if scenario is not None:
+        body += _margin_lines(scenario, noises)
     _write(out / "faults.md", "\n".join(body))
     return out / "faults.md"
 
 
 def _fault_figure(rows: Sequence[dict], path: Path, rp: float) -> None:
+    """Min separation and mean formation error against loss, one line per delay, one
+    column per noise level."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     delays = sorted({r["delay_steps"] for r in rows})
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
-    for d in delays:
-        mine = sorted((r for r in rows if r["delay_steps"] == d), key=lambda r: r["packet_loss"])
-        x = [r["packet_loss"] for r in mine]
-        axes[0].plot(x, [r["min_separation_m"] for r in mine], "o-", label=f"delay {d}")
-        axes[1].plot(x, [r["formation_error_mean_m"] for r in mine], "o-", label=f"delay {d}")
-    axes[0].axhline(2 * rp, color="k", ls="--", lw=1, label="2 R^p")
-    axes[0].set_ylabel("min separation (m)")
-    axes[1].set_ylabel("mean horizontal formation error (m)")
-    for ax in axes:
-        ax.set_xlabel("packet loss probability")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
+    noises = sorted({float(r["position_noise_m"]) for r in rows})
+    fig, axes = plt.subplots(
+        2, len(noises), figsize=(3.6 * len(noises) + 1.0, 6.4), squeeze=False, sharey="row"
+    )
+    for c, s in enumerate(noises):
+        for d in delays:
+            mine = sorted(
+                (r for r in rows if r["delay_steps"] == d and float(r["position_noise_m"]) == s),
+                key=lambda r: r["packet_loss"],
+            )
+            x = [r["packet_loss"] for r in mine]
+            axes[0, c].plot(x, [r["min_separation_m"] for r in mine], "o-", label=f"delay {d}")
+            axes[1, c].plot(x, [r["formation_error_mean_m"] for r in mine], "o-")
+        axes[0, c].axhline(2 * rp, color="k", ls="--", lw=1, label="2 R^p")
+        axes[0, c].set_title(f"position noise {s:g} m")
+        axes[1, c].set_xlabel("packet loss probability")
+        for ax in axes[:, c]:
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("min separation (m)")
+    axes[1, 0].set_ylabel("mean horizontal formation error (m)")
+    axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def write_safety_report(rows: Sequence[dict], out: Path, command: str) -> Path:
-    """``safety.csv``, ``safety.json`` and ``safety.md`` in ``out``."""
+# --------------------------------------------------------------------------- safety sweep
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyCase:
+    """The courses of one family in a safety sweep (every seed flies the same options).
+
+    Attributes
+    ----------
+    family
+        One of :data:`SAFETY_FAMILIES`.
+    n_uav
+        Number of UAVs.
+    duration_s
+        Mission length (s); None: each course's own length (``field``: 30 s).
+    n_obstacles
+        Obstacles of a ``field`` (the other families place their own).
+    """
+
+    family: str
+    n_uav: int
+    duration_s: float | None = None
+    n_obstacles: int = 6
+
+    def check(self) -> None:
+        """Refuse a bad family, swarm size or duration (ConfigurationError naming the option)
+        before any seed is tried, so that a refused seed can only be a course the generator
+        cannot place."""
+        from swarmpc.framework.courses import MAX_COURSE_UAVS, CourseParams
+        from swarmpc.framework.courses.layout import check_count
+        from swarmpc.framework.generator import MAX_OBSTACLES, GeneratorParams
+
+        if self.family not in SAFETY_FAMILIES:
+            raise ConfigurationError(
+                f"unknown family {self.family!r} (allowed: {', '.join(SAFETY_FAMILIES)})",
+                "--families",
+            )
+        duration = {} if self.duration_s is None else {"duration_s": self.duration_s}
+        try:
+            if self.family == "field":
+                check_count(self.n_uav, "--uavs", 1, 1000)
+                check_count(self.n_obstacles, "--obstacles", 0, MAX_OBSTACLES)
+                GeneratorParams(**duration)
+            else:
+                check_count(self.n_uav, "--uavs", 1, MAX_COURSE_UAVS)
+                CourseParams(**duration)
+        except ConfigurationError as exc:
+            option = "--duration" if exc.path == "duration_s" else exc.path
+            raise ConfigurationError(exc.reason, option) from None
+
+    def table(self, seed: int) -> dict[str, Any]:
+        """The TOML-shaped table of the course of ``seed`` (ConfigurationError when the
+        generator cannot place it)."""
+        if self.family == "field":
+            from swarmpc.framework.generator import generate_scenario
+
+            duration = FIELD_DURATION_S if self.duration_s is None else self.duration_s
+            return generate_scenario(self.n_uav, self.n_obstacles, seed, duration_s=duration)
+        from swarmpc.framework.courses import course_table
+
+        duration = {} if self.duration_s is None else {"duration_s": self.duration_s}
+        return course_table(self.family, self.n_uav, seed, **duration)
+
+    def scenario(self, seed: int) -> Any:
+        """The loaded scenario of ``seed`` (the loader's ConfigurationError otherwise)."""
+        from swarmpc.framework.scenario import scenario_from_dict
+
+        return scenario_from_dict(self.table(seed), f"{self.family} course, seed {seed}")
+
+
+def accepted_seeds(case: SafetyCase, n: int) -> tuple[list[int], list[int]]:
+    """The first ``n`` seeds (from 0) whose course the generator builds, and the seeds it
+    refused on the way (excluded and listed in the report).
+
+    Raises
+    ------
+    ConfigurationError
+        Path ``--seeds``: more than ``MAX_REFUSED_SHARE * n + 20`` seeds refused.
+    """
+    kept: list[int] = []
+    refused: list[int] = []
+    seed = 0
+    while len(kept) < n:
+        try:
+            case.table(seed)
+            kept.append(seed)
+        except ConfigurationError:
+            refused.append(seed)
+            if len(refused) > MAX_REFUSED_SHARE * n + 20:
+                raise ConfigurationError(
+                    f"the {case.family} generator refused {len(refused)} of the first "
+                    f"{seed + 1} seeds (its obstacles cannot be placed); fewer UAVs may help",
+                    "--seeds",
+                ) from None
+        seed += 1
+    return kept, refused
+
+
+def _certificate_row(cert: Any) -> dict[str, Any]:
+    """The sweep's figures of a :class:`~swarmpc.framework.verify.Certificate`."""
+    checks = {c.name: c for c in cert.checks}
+
+    def worst(name: str) -> float | str:
+        value = checks[name].worst
+        return "" if value is None else float(value)
+
+    return {
+        "certified": bool(cert.passed),
+        "first_failed_check": cert.failed[0] if cert.failed else "",
+        "collisions": int(checks["clearance_sampled"].detail.get("collisions", 0)),
+        "separation_violations": int(checks["separation_sampled"].detail.get("violations", 0)),
+        "zone_intrusions": int(checks["protection_zone"].detail.get("intrusions", 0)),
+        "table5_violations": int(checks["table5"].detail["violations"]["total"]),
+        "min_clearance_m": worst("clearance_sampled"),
+        "min_clearance_continuous_m": worst("clearance_continuous"),
+        "min_separation_m": worst("separation_sampled"),
+    }
+
+
+def _formation_row(summary: dict[str, Any]) -> dict[str, Any]:
+    """Formation losses of ``summary.json`` (``formation_gaps``, ``formed``).
+
+    A loss is regained when the formation is back within its phase (the time to regain is
+    ``regained_at - lost_at``, s), or when it is still open at a scheduled formation change
+    and the next phase's formation is formed (the UAVs leave their slots ahead of a change
+    their horizon sees). A loss still open when the flight ends is not regained.
+    """
+    import statistics
+
+    gaps = summary.get("formation_gaps") or []
+    phases = summary.get("formed") or []
+    times = []
+    regained = 0
+    for g in gaps:
+        if g["regained_at"] is not None:
+            times.append(g["regained_at"] - g["lost_at"])
+            regained += 1
+            continue
+        i = max((j for j, ph in enumerate(phases) if ph["t_start"] <= g["lost_at"]), default=-1)
+        if 0 <= i < len(phases) - 1 and phases[i + 1]["formed_at"] is not None:
+            regained += 1
+    return {
+        "formation_losses": len(gaps),
+        "formation_regained": regained == len(gaps),
+        "regain_time_median_s": statistics.median(times) if times else "",
+        "regain_times_s": times,
+        "infeasible_steps": int(
+            sum(v for k, v in (summary.get("status_counts") or {}).items() if k != "ok")
+        ),
+        "steps": int(summary.get("steps", 0)),
+    }
+
+
+def safety_task(case: SafetyCase, seed: int, solver: str, out: str) -> dict[str, Any]:
+    """One course flown by ``solver``, written to ``out/runs/<family>/<solver>/seed-<seed>``
+    and certified with :func:`swarmpc.framework.verify.verify_result`; the row of the report.
+
+    A run that raises is recorded (``error``, not certified, first failed check ``error``)
+    so that one failure does not lose the sweep.
+    """
+    import time
+
+    from swarmpc.framework.results import write_results
+    from swarmpc.framework.simulator import simulate
+    from swarmpc.framework.verify import verify_result, write_certificate
+
+    t0 = time.perf_counter()
+    directory = Path(out) / "runs" / case.family / solver / f"seed-{seed}"
+    row: dict[str, Any] = {
+        "family": case.family,
+        "seed": seed,
+        "solver": solver,
+        "directory": str(directory),
+        "error": "",
+    }
+    try:
+        run = simulate(case.scenario(seed), solver_name=solver)
+        write_results(run, directory, figures=False)
+        cert = verify_result(directory)
+        write_certificate(cert, directory / "certificate.json")
+        summary = json.loads((directory / "summary.json").read_text(encoding="utf-8"))
+    except Exception as exc:  # recorded in the report; the other runs go on
+        message = " ".join(f"{type(exc).__name__}: {exc}".split())
+        row.update({c: "" for c in SAFETY_COLUMNS if c not in row})
+        row.update(certified=False, first_failed_check="error", error=message, regain_times_s=[])
+        row.update(formation_regained=False)
+    else:
+        row.update(_certificate_row(cert))
+        row.update(_formation_row(summary))
+    row["wall_time_s"] = time.perf_counter() - t0
+    return row
+
+
+def prime_workers(
+    cases: Sequence[SafetyCase], seeds: dict[str, Sequence[int]], solvers: Sequence[str]
+) -> None:
+    """Fly the first step of one course per obstacle-kind table with every solver in this
+    process, so that workers forked afterwards inherit the compiled kernels and solvers
+    (:func:`swarmpc.validation.executors.inherits_parent_state`)."""
+    from swarmpc.framework.simulator import simulate
+
+    def stop(_k: int, _res: Any) -> None:
+        raise KeyboardInterrupt
+
+    seen: set[tuple[str, ...]] = set()
+    for case in cases:
+        scenario = case.scenario(seeds[case.family][0])
+        kinds = tuple(sorted({o.kind for o in scenario.obstacles}))
+        if kinds in seen:
+            continue
+        seen.add(kinds)
+        for name in solvers:
+            simulate(scenario, solver_name=name, on_step=stop)
+
+
+def safety_sweep(
+    cases: Sequence[SafetyCase],
+    seeds: dict[str, Sequence[int]],
+    solvers: Sequence[str],
+    out: str | Path,
+    *,
+    executor: Executor | None = None,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Rows of :func:`safety_task` for every (family, seed, solver), in that order.
+
+    ``seeds`` maps a family to its seeds; ``on_done`` is called with each row as it completes
+    (in completion order; the progress of the CLI).
+    """
+    from swarmpc.validation.executors import SerialExecutor
+
+    ex = executor if executor is not None else SerialExecutor()
+    tasks = [
+        (c, int(s), name, str(out)) for c in cases for s in seeds[c.family] for name in solvers
+    ]
+
+    def notify(fut: Future) -> None:
+        if on_done is not None and not fut.cancelled() and fut.exception() is None:
+            on_done(fut.result())
+
+    futures = []
+    for task in tasks:
+        futures.append(ex.submit(safety_task, *task))
+        futures[-1].add_done_callback(notify)
+    return [f.result() for f in futures]
+
+
+def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, Any]:
+    """The figures of one family and solver (or one solver over every family)."""
+    import statistics
+
+    def runs_with(key: str) -> int:
+        return sum(1 for r in rows if r[key])
+
+    def total(key: str) -> int:
+        return int(sum(r[key] or 0 for r in rows))
+
+    def smallest(key: str) -> float | None:
+        values = [r[key] for r in rows if isinstance(r[key], float)]
+        return min(values) if values else None
+
+    times = [t for r in rows for t in r["regain_times_s"]]
+    failing = []
+    for r in rows:
+        if not r["certified"]:
+            entry = {"seed": r["seed"], "check": r["first_failed_check"]}
+            failing.append({"family": r["family"], **entry} if with_family else entry)
+    return {
+        "runs": len(rows),
+        "certified": sum(1 for r in rows if r["certified"]),
+        "runs_with_collision": runs_with("collisions"),
+        "runs_with_separation_violation": runs_with("separation_violations"),
+        "runs_with_zone_intrusion": runs_with("zone_intrusions"),
+        "runs_with_table5_violation": runs_with("table5_violations"),
+        "collisions": total("collisions"),
+        "separation_violations": total("separation_violations"),
+        "zone_intrusions": total("zone_intrusions"),
+        "table5_violations": total("table5_violations"),
+        "formation_regained": sum(1 for r in rows if r["formation_regained"]),
+        "regain_time_median_s": statistics.median(times) if times else None,
+        "min_clearance_m": smallest("min_clearance_m"),
+        "min_separation_m": smallest("min_separation_m"),
+        "errors": sum(1 for r in rows if r["error"]),
+        "failing_seeds": failing,
+    }
+
+
+def summarise_safety(
+    rows: Sequence[dict[str, Any]],
+    excluded: dict[str, Sequence[int]],
+    meta: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The document of ``safety.json``: ``meta``, then per solver over every family
+    (``solvers``) and per family and solver (``families``), with each family's seeds and
+    the seeds the generator refused."""
+    solvers = list(dict.fromkeys(r["solver"] for r in rows))
+    families = list(dict.fromkeys([*excluded, *(r["family"] for r in rows)]))
+    doc: dict[str, Any] = dict(meta or {})
+    doc["solvers"] = {
+        s: _aggregate([r for r in rows if r["solver"] == s], with_family=True) for s in solvers
+    }
+    doc["families"] = {}
+    for f in families:
+        mine = [r for r in rows if r["family"] == f]
+        doc["families"][f] = {
+            "seeds": sorted({r["seed"] for r in mine}),
+            "excluded_seeds": sorted(excluded.get(f, ())),
+            "solvers": {
+                s: _aggregate([r for r in mine if r["solver"] == s], with_family=False)
+                for s in solvers
+                if any(r["solver"] == s for r in mine)
+            },
+        }
+    return doc
+
+
+def _count_cell(entry: dict[str, Any], key: str, runs_key: str) -> str:
+    return f"{entry[runs_key]} / {entry[key]}"
+
+
+def _failing_cell(failing: Sequence[dict[str, Any]]) -> str:
+    if not failing:
+        return "none"
+    return ", ".join(
+        (f"{f['family']} " if "family" in f else "") + f"{f['seed']} ({f['check']})"
+        for f in failing
+    )
+
+
+def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
+    """Header and rows of the summary table (one row per family and solver, then one per
+    solver over every family)."""
+    header = [
+        "family",
+        "solver",
+        "runs",
+        "certified",
+        "collisions (runs / samples)",
+        "separation < 2 R^p (runs / samples)",
+        "zone intrusions (runs / samples)",
+        "Table 5 (runs / samples)",
+        "formation regained",
+        "median time to regain (s)",
+        "failing seeds (first failing check)",
+    ]
+
+    def line(family: str, solver: str, e: dict[str, Any]) -> list[Any]:
+        median = e["regain_time_median_s"]
+        return [
+            family,
+            solver,
+            e["runs"],
+            e["certified"],
+            _count_cell(e, "collisions", "runs_with_collision"),
+            _count_cell(e, "separation_violations", "runs_with_separation_violation"),
+            _count_cell(e, "zone_intrusions", "runs_with_zone_intrusion"),
+            _count_cell(e, "table5_violations", "runs_with_table5_violation"),
+            f"{e['formation_regained']} / {e['runs']}",
+            "-" if median is None else f"{median:.1f}",
+            _failing_cell(e["failing_seeds"]),
+        ]
+
+    rows = [line(f, s, e) for f, fam in doc["families"].items() for s, e in fam["solvers"].items()]
+    rows += [line("all", s, e) for s, e in doc["solvers"].items()]
+    return header, rows
+
+
+def write_safety_report(
+    rows: Sequence[dict[str, Any]],
+    out: Path,
+    command: str,
+    excluded: dict[str, Sequence[int]],
+    meta: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """``safety.csv`` (one row per run), ``safety.json`` (:func:`summarise_safety`) and
+    ``safety.md`` in ``out``; returns the JSON document."""
+    from swarmpc.framework.results import json_ready
     from swarmpc.validation.report import csv_text, md_table
 
     out.mkdir(parents=True, exist_ok=True)
-    flown = [r for r in rows if "excluded" not in r]
-    excluded = sorted({r["seed"] for r in rows if "excluded" in r})
-    _write(out / "safety.csv", csv_text(SAFETY_COLUMNS, flown))
-    summary: dict[str, Any] = {"excluded_seeds": excluded}
-    lines = []
-    for name in dict.fromkeys(r["solver"] for r in flown):
-        mine = [r for r in flown if r["solver"] == name]
-        failing = [r["seed"] for r in mine if not r["safe"]]
-        share = 1.0 - len(failing) / len(mine) if mine else float("nan")
-        summary[name] = {
-            "runs": len(mine),
-            "safe_share": share,
-            "failing_seeds": failing,
-            "collision_runs": sum(1 for r in mine if r["collisions"]),
-            "separation_runs": sum(1 for r in mine if r["separation_violations"]),
-            "table5_runs": sum(1 for r in mine if r["table5_violations"]),
-            "min_clearance_m": float(min(r["min_clearance_m"] for r in mine)),
-            "min_separation_m": float(min(r["min_separation_m"] for r in mine)),
-        }
-        s = summary[name]
-        lines.append(
-            [
-                name,
-                s["runs"],
-                f"{100 * share:.1f} %",
-                s["collision_runs"],
-                s["separation_runs"],
-                s["table5_runs"],
-                f"{s['min_clearance_m']:.2f}",
-                f"{s['min_separation_m']:.2f}",
-                ", ".join(map(str, failing)) or "none",
-            ]
-        )
-    _write(out / "safety.json", json.dumps(summary, indent=2))
+    doc = summarise_safety(rows, excluded, {"command": command, **(meta or {})})
+    _write(out / "safety.csv", csv_text(SAFETY_COLUMNS, rows))
+    _write(out / "safety.json", json.dumps(json_ready(doc), indent=2) + "\n")
+    refused = {f: v["excluded_seeds"] for f, v in doc["families"].items() if v["excluded_seeds"]}
     body = [
-        "# Randomised safety sweep",
+        "# Safety sweep",
         "",
         f"Command: `{command}`",
         "",
-        "Generated fields (swarmpc.framework.generator; every obstacle keeps >= R^p + 3 m from "
-        "the leader's path, so the corridor is never blocked outright). Safe = no collision, "
-        "no separation below 2 R^p, no Table 5 violation.",
+        "Each run is a seeded course (swarmpc.framework.courses; `field`: the obstacle fields "
+        "of swarmpc.framework.generator) flown in closed loop and certified by "
+        "`swarmpc verify` (re-simulation, Table 5, clearance and separation at the samples "
+        "and along each step, protection zones). Counts are runs with the violation / "
+        "samples in violation; formation regained = every loss of the formation (a UAV more "
+        "than 1 m from its slot horizontally) ended within its phase or at a scheduled "
+        "formation change followed by the next formation (the median time to regain counts "
+        "the losses that ended within their phase); failing seeds name the first failing "
+        "check. The run directories "
+        "are in `runs/<family>/<solver>/seed-<seed>` (with `certificate.json`).",
         "",
-        md_table(
-            [
-                "solver",
-                "runs",
-                "safe",
-                "runs with collision",
-                "runs with separation < 2 R^p",
-                "runs with Table 5 violation",
-                "min clearance (m)",
-                "min separation (m)",
-                "failing seeds",
-            ],
-            lines,
-        ),
+        md_table(*safety_table(doc)),
         "",
-        f"Excluded seeds (generator could not place the field): {excluded or 'none'}",
+        "Seeds the generator refused (excluded): "
+        + (", ".join(f"{f} {v}" for f, v in refused.items()) or "none"),
         "",
     ]
+    errors = [r for r in rows if r["error"]]
+    if errors:
+        body += ["Runs that raised:", ""]
+        body += [f"- {r['family']} seed {r['seed']} {r['solver']}: {r['error']}" for r in errors]
+        body.append("")
     _write(out / "safety.md", "\n".join(body))
-    return out / "safety.md"
+    return doc
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m swarmpc.validation.sweeps safety [--seeds N] [--solvers a,b] [--out DIR]``."""
-    from swarmpc.validation.executors import make_executor
+    """``python -m swarmpc.validation.sweeps safety [OPTIONS]``: ``swarmpc sweep safety
+    --families field [OPTIONS]`` (the obstacle fields of the generator, 6 obstacles and
+    30 s unless ``--obstacles`` / ``--duration`` say otherwise); the exit code."""
+    from swarmpc.cli import main as swarmpc_main
 
-    ap = argparse.ArgumentParser(prog="python -m swarmpc.validation.sweeps")
-    ap.add_argument("sweep", choices=("safety",))
-    ap.add_argument("--seeds", type=int, default=200, help="number of fields flown")
-    ap.add_argument("--solvers", default="apcmpio,ipopt")
-    ap.add_argument("--uavs", type=int, default=6)
-    ap.add_argument("--obstacles", type=int, default=6)
-    ap.add_argument("--duration", type=float, default=30.0)
-    ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--out", default="validation/safety")
-    args = ap.parse_args(argv)
-    try:
-        if args.seeds < 1:
-            raise ConfigurationError(f"must be >= 1, got {args.seeds}", "--seeds")
-        names = [s.strip() for s in args.solvers.split(",") if s.strip()]
-        seeds, refused = generated_seeds(args.seeds, args.uavs, args.obstacles, args.duration)
-        with make_executor(args.workers) as ex:
-            rows = safety_sweep(
-                seeds,
-                names,
-                n_uav=args.uavs,
-                n_obstacles=args.obstacles,
-                duration_s=args.duration,
-                executor=ex,
-            )
-    except ConfigurationError as exc:
-        print(f"swarmpc: error: {exc}", file=sys.stderr)
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] != "safety":
+        print(
+            "usage: python -m swarmpc.validation.sweeps safety [swarmpc sweep safety options]",
+            file=sys.stderr,
+        )
         return 2
-    command = "python -m swarmpc.validation.sweeps " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
-    rows += [{"seed": s, "solver": "", "excluded": "generator refused"} for s in refused]
-    path = write_safety_report(rows, Path(args.out), command)
-    print(path)
-    return 0
+    if not any(a == "--families" or a.startswith("--families=") for a in args):
+        args[1:1] = ["--families", "field"]
+    return swarmpc_main(["sweep", *args])
 
 
 if __name__ == "__main__":

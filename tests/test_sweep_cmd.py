@@ -1,0 +1,177 @@
+"""Tests of ``swarmpc sweep safety`` (swarmpc.commands.sweep_cmd, swarmpc.validation.sweeps).
+
+One tiny sweep is flown through the CLI (one family, one seed, one solver, 3 s, 2 UAVs) and
+its three report files are checked against each other and against the run's certificate;
+the summary and the table are checked on hand-made rows; bad options exit with code 2 and
+one line before anything is flown.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from swarmpc.cli import main
+from swarmpc.validation import sweeps
+from swarmpc.validation.sweeps import (
+    SAFETY_COLUMNS,
+    SafetyCase,
+    accepted_seeds,
+    safety_table,
+    summarise_safety,
+)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep")
+    argv = ["sweep", "safety", "--families", "forest", "--seeds", "1", "--solvers", "apcmpio",
+            "--uavs", "2", "--duration", "3", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    return out
+
+
+def test_tiny_sweep_writes_three_consistent_files(tiny, capsys):
+    doc = json.loads((tiny / "safety.json").read_text(encoding="utf-8"))
+    with (tiny / "safety.csv").open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    md = (tiny / "safety.md").read_text(encoding="utf-8")
+    assert tuple(rows[0]) == SAFETY_COLUMNS
+    assert len(rows) == 1
+    row = rows[0]
+    assert (row["family"], row["seed"], row["solver"]) == ("forest", "0", "apcmpio")
+    assert row["steps"] == "6" and row["error"] == ""
+    certified = row["certified"] == "True"
+    entry = doc["solvers"]["apcmpio"]
+    assert entry["runs"] == 1 and entry["certified"] == int(certified)
+    assert doc["families"]["forest"]["solvers"]["apcmpio"]["runs"] == 1
+    assert doc["families"]["forest"]["seeds"] == [0]
+    for key in ("collisions", "separation_violations", "zone_intrusions", "table5_violations"):
+        assert entry[key] == int(row[key])
+        assert doc["families"]["forest"]["solvers"]["apcmpio"][key] == int(row[key])
+    assert len(entry["failing_seeds"]) == (0 if certified else 1)
+    assert doc["n_uav"] == 2 and doc["duration_s"] == 3.0
+    assert doc["command"].startswith("swarmpc sweep safety --families forest --seeds 1")
+    # the table in safety.md is the one of the JSON document
+    header, lines = safety_table(doc)
+    assert "| " + " | ".join(header) + " |" in md
+    for line in lines:
+        assert "| " + " | ".join(str(c) for c in line) + " |" in md
+    # the run directory was written and certified
+    run = tiny / "runs" / "forest" / "apcmpio" / "seed-0"
+    cert = json.loads((run / "certificate.json").read_text(encoding="utf-8"))
+    assert cert["passed"] == certified
+    assert (run / "trajectory.csv").is_file() and (run / "summary.json").is_file()
+
+
+def _row(family, seed, solver, certified=True, check="", **counts):
+    row = {c: 0 for c in SAFETY_COLUMNS}
+    row.update(family=family, seed=seed, solver=solver, certified=certified, error="")
+    row.update(first_failed_check=check, formation_regained=True, regain_times_s=[])
+    row.update(min_clearance_m=3.0, min_separation_m=4.5)
+    row.update(counts)
+    return row
+
+
+def test_summary_per_family_and_solver():
+    rows = [
+        _row("forest", 0, "apcmpio"),
+        _row("forest", 1, "apcmpio", False, "separation_sampled", separation_violations=3),
+        _row("walls", 0, "apcmpio", False, "clearance_sampled", collisions=2, zone_intrusions=5),
+        _row("walls", 0, "ipopt", regain_times_s=[2.0, 4.0]),
+        _row("walls", 1, "ipopt", formation_regained=False, regain_times_s=[1.0]),
+    ]
+    doc = summarise_safety(rows, {"forest": [], "walls": [3]}, {"n_uav": 6})
+    assert doc["n_uav"] == 6
+    a = doc["solvers"]["apcmpio"]
+    assert (a["runs"], a["certified"], a["collisions"], a["runs_with_collision"]) == (3, 1, 2, 1)
+    assert a["separation_violations"] == 3 and a["zone_intrusions"] == 5
+    assert a["failing_seeds"] == [
+        {"family": "forest", "seed": 1, "check": "separation_sampled"},
+        {"family": "walls", "seed": 0, "check": "clearance_sampled"},
+    ]
+    i = doc["families"]["walls"]["solvers"]["ipopt"]
+    assert (i["runs"], i["certified"], i["formation_regained"]) == (2, 2, 1)
+    assert i["regain_time_median_s"] == 2.0
+    assert doc["families"]["walls"]["excluded_seeds"] == [3]
+    assert doc["families"]["forest"]["solvers"]["apcmpio"]["failing_seeds"] == [
+        {"seed": 1, "check": "separation_sampled"}
+    ]
+    header, lines = safety_table(doc)
+    assert [ln[:4] for ln in lines] == [
+        ["forest", "apcmpio", 2, 1],
+        ["walls", "apcmpio", 1, 0],
+        ["walls", "ipopt", 2, 2],
+        ["all", "apcmpio", 3, 1],
+        ["all", "ipopt", 2, 2],
+    ]
+    assert lines[1][4] == "1 / 2" and lines[1][-1] == "0 (clearance_sampled)"
+    assert lines[3][-1] == "forest 1 (separation_sampled), walls 0 (clearance_sampled)"
+
+
+def test_formation_regained_rule():
+    formed = [
+        {"shape": "ring", "t_start": 0.0, "formed_at": 0.0},
+        {"shape": "column", "t_start": 4.0, "formed_at": 6.0},
+        {"shape": "ring", "t_start": 20.0, "formed_at": None},
+    ]
+    gaps = [
+        {"lost_at": 3.0, "regained_at": None},  # open at the change to the column, formed
+        {"lost_at": 8.0, "regained_at": 11.0},
+        {"lost_at": 19.0, "regained_at": None},  # open at the change, the ring never formed
+    ]
+    row = sweeps._formation_row({"formed": formed, "formation_gaps": gaps, "steps": 60})
+    assert row["formation_losses"] == 3 and not row["formation_regained"]
+    assert row["regain_times_s"] == [3.0] and row["regain_time_median_s"] == 3.0
+    row = sweeps._formation_row({"formed": formed[:2], "formation_gaps": gaps[:2]})
+    assert row["formation_regained"]
+    open_at_end = sweeps._formation_row({"formed": formed[:1], "formation_gaps": gaps[:1]})
+    assert not open_at_end["formation_regained"] and open_at_end["regain_time_median_s"] == ""
+
+
+def test_accepted_seeds_skip_refused_courses():
+    # the generator cannot place the 6 obstacles of seed 14 for 6 UAVs in 30 s
+    assert accepted_seeds(SafetyCase("field", 6, 30.0, 6), 15) == ([*range(14), 15], [14])
+    assert accepted_seeds(SafetyCase("movers", 6), 3) == ([0, 1, 2], [])
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--families", "forest,lake"], "--families: unknown family 'lake' (allowed: forest, "),
+        (["--solvers", "apcmpio,nope"], "--solvers: unknown solver 'nope'; known: apcmpio"),
+        (["--seeds", "0"], "--seeds: must be an integer >= 1, got 0"),
+        (["--duration", "3.2"], "--duration: must be a multiple of dt_s=0.5 s, got 3.2"),
+        (["--uavs", "0"], "--uavs: must be an integer in [1, 200], got 0"),
+        (["--obstacles", "3"], "--obstacles: applies to the family 'field' only"),
+        (["--workers", "0"], "--workers: must be an integer >= 1, got 0"),
+    ],
+)
+def test_bad_options_exit_2_with_one_line(argv, expected, capsys, tmp_path):
+    assert main(["sweep", "safety", "--out", str(tmp_path / "o"), *argv]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith(f"swarmpc: error: {expected}")
+    assert captured.err.count("\n") == 1
+
+
+def test_unknown_sweep_exits_2(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["sweep", "faults"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'faults'" in err and err.count("\n") == 1
+
+
+def test_module_entry_is_the_cli_with_the_field_family(monkeypatch):
+    seen = []
+    monkeypatch.setattr("swarmpc.cli.main", lambda argv: seen.append(argv) or 0)
+    assert sweeps.main(["safety", "--seeds", "3", "--obstacles", "4"]) == 0
+    assert sweeps.main(["safety", "--families", "forest"]) == 0
+    assert seen == [
+        ["sweep", "safety", "--families", "field", "--seeds", "3", "--obstacles", "4"],
+        ["sweep", "safety", "--families", "forest"],
+    ]
+    assert sweeps.main(["faults"]) == 2
