@@ -1,4 +1,4 @@
-"""Solve-step benchmark: MPC instances of the paper scenario solved by every solver (issue 3).
+"""Solve-step benchmark: MPC instances of the paper scenario solved by every solver.
 
 Records the instances of a closed-loop paper run (driven by ``apcmpio``; open flight, obstacle
 nearby and formation change instances alike), then solves each with every solver and prints,

@@ -9,7 +9,8 @@ sample k:
    (threat level, distance to the leader and to its slot, section 3.3);
 2. each node computes the ranks from the claims it received (the same on every node);
 3. the nodes solve in rank order, each against the plans broadcast so far at sample k (the
-   higher-priority ones) and broadcasts its own plan;
+   higher-priority ones) and the plans the lower-priority ones broadcast at k - 1 (hard
+   separation rows only, ``mpc.lower_priority_rows``), and broadcasts its own plan;
 4. each node applies its control to its own vehicle (eq. 3).
 
 Run::
@@ -54,9 +55,14 @@ class Bus:
         """Every claim made at sample ``k`` (the receiver's own included)."""
         return [c for kc, c in self.claims.values() if kc == k]
 
-    def plans_at(self, k: int, receiver: int) -> list[NeighbourPlan]:
-        """The other nodes' plans made at sample ``k``."""
-        return [p for p in self.plans.values() if p.k == k and p.uav_id != receiver]
+    def plans_at(self, k: int, receiver: int, ranks: dict[int, int]) -> list[NeighbourPlan]:
+        """The other nodes' newest plans, made at sample ``k`` (those that have solved) or
+        ``k - 1`` (the others), stamped with this step's ``ranks``."""
+        return [
+            dataclasses.replace(p, priority=ranks[p.uav_id])
+            for p in self.plans.values()
+            if p.uav_id != receiver and p.k in (k, k - 1)
+        ]
 
 
 @dataclasses.dataclass
@@ -88,7 +94,7 @@ class Node:
             k,
             self.state,
             self.reference_at(k),
-            bus.plans_at(k, self.uav_id),
+            bus.plans_at(k, self.uav_id, ranks),
             priority=ranks[self.uav_id],
         )
         bus.publish_plan(ctrl.neighbour_plan(rec, k))

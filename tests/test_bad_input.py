@@ -1,4 +1,4 @@
-"""Bad scenario input (issue 7, item 1): property-based mutations of the shipped paper scenario.
+"""Bad scenario input: property-based mutations of the shipped paper scenario.
 
 Every strategy takes the parsed ``paper.toml`` and makes one mutation that is invalid by
 construction (wrong type, out of range, missing or unknown key, empty list, inconsistent

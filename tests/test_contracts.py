@@ -1,5 +1,5 @@
 """Contract tests: every registered model, obstacle and solver against its plugin contract
-(DESIGN.md "Plugin interfaces"; "one definition, two consumers": numpy, numba and CasADi agree),
+(README, "Writing a plugin"; one definition, two consumers: numpy, numba and CasADi agree),
 and the contract checkers themselves on deliberately broken plugins."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Solver failures and the fallback chain (issue 7, item 2), in the style of acados / PX4 tests.
+"""Solver failures and the fallback chain, in the style of acados / PX4 tests.
 
 Each case forces one failure mode (NaN warm start or previous plan, a plugin returning NaN or
 raising, no feasible candidate, a start inside an obstacle's protection zone or too close to
@@ -363,9 +363,12 @@ def test_recovered_plan_records_only_the_fallback_that_survived(paper, model, fa
 @pytest.mark.parametrize("rule", ["strict", "no_growth"])
 def test_start_inside_the_protection_zone_heading_in(paper, model, rule):
     """1 m from the sphere at 10 m/s towards it: no plan keeps the clearance (strict: R^p;
-    no_growth: the current 1 m), the least violating one is applied."""
+    no_growth: the current 1 m), the least violating one is applied (the fallback chain with
+    the paper's rows: clearance at the samples of N_p, no safety layer)."""
     sc = paper
-    settings = dataclasses.replace(sc.mpc, intrusion_rule=rule)
+    settings = dataclasses.replace(
+        sc.mpc, intrusion_rule=rule, safety_horizon=0, clearance_substeps=0, safety_layer="off"
+    )
     hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = controller(sc, make_solver("apcmpio"), obstacles=world(SPHERE), settings=settings)
     rec = ctrl.step(0, IN_ZONE, straight_reference(IN_ZONE, hmax))
@@ -378,6 +381,13 @@ def test_start_inside_the_protection_zone_heading_in(paper, model, rule):
     assert rec.violation > 0
     # it turns away and slows down: the least violating plan does not fly straight on
     assert rec.control[0] < IN_ZONE[2] and rec.control[1] != 0.0
+    # with the safety layer (the defaults) the step is reported uncertified, still inside
+    # the eq. 5 box
+    layered = dataclasses.replace(sc.mpc, intrusion_rule=rule)
+    ctrl = controller(sc, make_solver("apcmpio"), obstacles=world(SPHERE), settings=layered)
+    rec = ctrl.step(0, IN_ZONE, straight_reference(IN_ZONE, hmax))
+    assert_safe(rec, model, IN_ZONE, sc.dt)
+    assert rec.safety == "uncertified" and not rec.feasible
 
 
 def test_start_deep_inside_an_obstacle_strict(paper, model):
@@ -398,11 +408,17 @@ def test_brake_fallback_slows_down_and_levels_off(paper, model, climb):
     """NaN plugin in the protection zone, climbing or sinking: the braking plan is the least
     violating candidate; its first command is the slowest admissible speed, the current yaw
     and the vertical speed closest to zero that the rate limit allows (the fallback chain
-    alone: the safety layer off)."""
+    alone with the paper's rows: the safety layer off, clearance at the samples of N_p)."""
     sc = paper
     x0 = IN_ZONE.copy()
     x0[5] = climb
-    settings = dataclasses.replace(sc.mpc, intrusion_rule="strict", safety_layer="off")
+    settings = dataclasses.replace(
+        sc.mpc,
+        intrusion_rule="strict",
+        safety_layer="off",
+        safety_horizon=0,
+        clearance_substeps=0,
+    )
     hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = controller(sc, NaNSolver(), obstacles=world(SPHERE), settings=settings)
     rec = ctrl.step(0, x0, straight_reference(x0, hmax))
@@ -508,7 +524,8 @@ def test_stale_neighbour_plan_is_advanced_to_the_current_sample(paper, model):
     np.testing.assert_array_equal(a.control, b.control)
     assert (a.status, a.fallback) == (b.status, b.fallback)
     # a stale plan that still covers the horizon keeps the separation
-    d = np.linalg.norm(a.trajectory[:, POS] - ahead[2 : 2 + len(a.trajectory)], axis=1)
+    n = min(len(a.trajectory), len(ahead) - 2)
+    d = np.linalg.norm(a.trajectory[:n, POS] - ahead[2 : 2 + n], axis=1)
     assert np.all(d[2:] >= 2 * sc.mpc.protection_radius - 1e-6)
 
 
@@ -543,7 +560,7 @@ def test_failures_reach_run_result_csv_and_summary(paper, tmp_path):
     with open(out / "trajectory.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == (K + 1) * n
-    numeric = [c for c in rows[0] if c not in ("uav", "solver", "status")]
+    numeric = [c for c in rows[0] if c not in ("uav", "solver", "status", "safety")]
     for row in rows[: K * n]:  # the last sample has no control: blank cells
         assert all(math.isfinite(float(row[c])) for c in numeric), row
         k, i = round(float(row["t"]) / sc.dt), sc.uav_names.index(row["uav"])

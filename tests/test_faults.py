@@ -235,9 +235,12 @@ def test_noise_is_clipped_at_the_bound():
 
 
 def _crossing(faults, duration=12.0):
-    """Two UAVs that swap sides head-on at the same altitude, no obstacles."""
+    """Two UAVs that swap their slots diagonally across each other at one altitude (no
+    obstacles): UAV B (lower priority once they are close) must get past UAV A with only
+    A's delayed, partly lost plans."""
     d = scenario_to_dict(PAPER)
     d["scenario"].update(duration_s=duration, name="crossing-pair")
+    straight = {"t_start_s": 0.0, "t_end_s": duration, "v_mps": 10.0}
     d["leader"] = {
         "x_m": 0.0,
         "y_m": 0.0,
@@ -245,29 +248,21 @@ def _crossing(faults, duration=12.0):
         "v_mps": 10.0,
         "psi_deg": 0.0,
         "lambda_mps": 0.0,
-        "segments": [
-            {
-                "t_start_s": 0.0,
-                "t_end_s": duration,
-                "v_mps": 10.0,
-                "yaw_rate_degps": 0.0,
-                "climb_rate_mps": 0.0,
-            }
-        ],
+        "segments": [{**straight, "yaw_rate_degps": 0.0, "climb_rate_mps": 0.0}],
     }
     d["uavs"] = [
         {
             "name": n,
             "x_m": x,
-            "y_m": 0.0,
+            "y_m": y,
             "z_m": 20.0,
             "v_mps": 10.0,
             "psi_deg": 0.0,
             "lambda_mps": 0.0,
         }
-        for n, x in (("A", -15.0), ("B", 15.0))
+        for n, x, y in (("A", -15.0, -10.0), ("B", 15.0, 10.0))
     ]
-    offsets = [[15.0, 0.0, 0.0], [-15.0, 0.0, 0.0]]
+    offsets = [[15.0, 10.0, 0.0], [-15.0, -10.0, 0.0]]
     d["formation"] = [
         {"t_start_s": 0.0, "t_end_s": duration, "shape": "swap", "offsets_m": offsets}
     ]
@@ -279,12 +274,12 @@ def _crossing(faults, duration=12.0):
 def test_stale_plans_of_a_crossing_neighbour_keep_the_separation():
     faults = {"packet_loss": 0.3, "delay_steps": 3}
     rp = PAPER.mpc.protection_radius
-    run = simulate(_crossing(faults))
-    m = run_metrics(run)
+    m = run_metrics(simulate(_crossing(faults)))
     assert m["separation_violations"] == 0 and m["min_separation_m"] >= 2 * rp
     # the same channel without the stale-plan margin flies into the protection zones
+    # (measured: 9.3 m with the margin, 3.4 m without)
     bare = run_metrics(simulate(_crossing({**faults, "stale_margin": "none"})))
-    assert bare["min_separation_m"] < 2 * rp
+    assert bare["min_separation_m"] < 2 * rp < m["min_separation_m"] - 2.0
 
 
 def test_noisy_positions_keep_table5_on_the_true_state(monkeypatch):

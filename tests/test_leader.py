@@ -30,7 +30,8 @@ def paper_leader() -> VirtualLeader:
         LeaderSegment(t_start=a, t_end=b, v=10.0, yaw_rate=r * DEG, climb_rate=c)
         for a, b, r, c in TABLE3
     ]
-    # Table 2 as read in READING.md: x=10, y=110, z=10, v=10, psi=100 deg, lambda=0
+    # Table 2 as read in docs/paper_reading.md, Table 2:
+    # x=10, y=110, z=10, v=10, psi=100 deg, lambda=0
     initial = np.array([10.0, 110.0, 10.0, 100.0 * DEG, 10.0, 0.0])
     return VirtualLeader(initial, segs, dt=0.5)
 

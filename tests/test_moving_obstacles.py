@@ -1,4 +1,4 @@
-"""Moving obstacles (issue 7): constant velocity known to the UAVs, predicted over the horizon."""
+"""Moving obstacles: constant velocity known to the UAVs, predicted over the horizon."""
 
 from __future__ import annotations
 

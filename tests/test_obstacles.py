@@ -1,6 +1,6 @@
 """Tests of the obstacle primitives: analytic signed distance, agreement with FCL, and the
-activation geometry of eqs. 12-18 (READING.md "Obstacle terms"). Expected values are
-hand-worked, not copied from the code."""
+activation geometry of eqs. 12-18 (docs/paper_reading.md, eqs. 12-18, and the entries per
+shape after it). Expected values are hand-worked, not copied from the code."""
 
 from __future__ import annotations
 

@@ -101,6 +101,7 @@ CASES = {
     "everything": {"xy": True, "z": True, "nb": True, "clear": True},
     "moving_obstacles": {"xy": True, "z": True, "clear": True, "moving": True},
     "safety_horizon": {"nb": True, "clear": True, "moving": True, "safety_horizon": 9},
+    "sample_rows": {"clear": True, "substeps": 0},
 }
 
 

@@ -1,4 +1,4 @@
-"""Tests of the plugin registries (DESIGN.md "Plugin interfaces") and ``swarmpc plugins``."""
+"""Tests of the plugin registries (README, "Writing a plugin") and ``swarmpc plugins``."""
 
 from __future__ import annotations
 

@@ -126,16 +126,27 @@ def test_a_step_through_a_thin_wall_breaks_the_rows_although_both_samples_are_cl
     assert rec.safety == "uncertified" and not rec.feasible
 
 
-def test_thin_wall_course_is_certified(tmp_path):
-    """A line of three UAVs meets a 0.4 m thick, 40 m tall wall across its whole path: no
-    step may go through it (it used to, between two samples, with ``collisions: 0``)."""
-    sc = course([thin_wall(90.0)], duration=12.0, workspace={"z_min_m": 0.0})
+def test_thin_wall_with_a_window_is_flown_through_and_certified(tmp_path):
+    """A 0.3 m thick, 40 m tall, 200 m wide wall with a 7 m x 7 m window 2 m off the path:
+    at 14 m/s (7 m per sample) a step could jump the wall between two samples; the UAV flies
+    through the window with every step clear (it used to cross walls between samples while
+    ``summary.json`` said ``collisions: 0``)."""
+    wall = {
+        "kind": "wall",
+        "name": "thin wall",
+        "x0_m": -100.0,
+        "y0_m": 100.0,
+        "x1_m": 100.0,
+        "y1_m": 100.0,
+        "thickness_m": 0.3,
+        "z_max_m": 40.0,
+        "openings": [{"start_m": 98.5, "end_m": 105.5, "z_min_m": 9.5, "z_max_m": 16.5}],
+    }
+    sc = course([wall], n=1, v=14.0, duration=12.0, workspace={"z_min_m": 0.0})
     run, cert = certify(sc, tmp_path)
     assert cert.passed, cert.text()
-    pos = run.states[:, :, [0, 1, 4]]
-    assert np.all(pos[..., 1] < 90.0)  # nobody on the far side of the wall
-    summary = cert.check("clearance_continuous").detail
-    assert summary["ccd_collisions"] == 0
+    assert run.states[-1, 0, 1] > 110.0  # through the window, on the far side
+    assert cert.check("clearance_continuous").detail["ccd_collisions"] == 0
 
 
 # --- the safety horizon ------------------------------------------------------------------------
@@ -277,7 +288,7 @@ def test_safety_layer_counts():
     }
 
 
-@pytest.mark.parametrize("key,value", [("safety_horizon", -1), ("clearance_substeps", 0)])
+@pytest.mark.parametrize("key,value", [("safety_horizon", -1), ("clearance_substeps", -1)])
 def test_bad_safety_settings_name_the_key(key, value):
     from swarmpc.framework.errors import ConfigurationError
     from swarmpc.framework.settings import MPCSettings

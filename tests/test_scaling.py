@@ -75,7 +75,7 @@ def test_dependencies_equal_a_brute_force_search():
     rng = np.random.default_rng(0)
     ranks = {int(i): r + 1 for r, i in enumerate(rng.permutation(len(states)))}
     ranks = dict(sorted(ranks.items(), key=lambda t: t[1]))
-    deps = ctrl._dependencies(states, ranks, ctrl.uav(0))
+    deps, below = ctrl._dependencies(states, ranks, ctrl.uav(0))
     u = ctrl.uav(0)
     radius = 2 * u.reach + u.interaction_distance
     pos = states[:, [0, 1, 4]]
@@ -86,6 +86,12 @@ def test_dependencies_equal_a_brute_force_search():
             if ranks[j] < ranks[i] and np.linalg.norm(pos[i] - pos[j]) <= radius + 1e-9
         ]
         assert deps[i] == brute  # highest priority first
+        lower = [
+            j
+            for j in ranks
+            if ranks[j] > ranks[i] and np.linalg.norm(pos[i] - pos[j]) <= radius + 1e-9
+        ]
+        assert below[i] == sorted(lower)
     # the 25 m lattice leaves some UAVs independent of each other
     assert any(len(deps[i]) < ranks[i] - 1 for i in ranks)
 

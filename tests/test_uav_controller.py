@@ -193,6 +193,7 @@ def solve_recording(sc, x, ref, neighbours, priority, k=0):
 
 def test_lower_priority_plans_are_ignored_higher_ones_avoided(one_uav):
     sc, x, ref, near = one_uav
+    sc = dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, lower_priority_rows=False))
     alone, seen_alone = solve_recording(sc, x, ref, [], priority=2)
     low, seen_low = solve_recording(sc, x, ref, [NeighbourPlan(0, near, 3)], priority=2)
     high, seen_high = solve_recording(sc, x, ref, [NeighbourPlan(0, near, 1)], priority=2)
@@ -201,8 +202,21 @@ def test_lower_priority_plans_are_ignored_higher_ones_avoided(one_uav):
     assert all(len(n) == 1 for n in seen_high)
     # the plan over the safety horizon of the hard rows, max(N_p, N_s) + 1 samples
     ns = max(high.horizon, sc.mpc.safety_horizon)
-    np.testing.assert_array_equal(seen_high[0][0].reshape(ns + 1, 3), near[: ns + 1])
+    held = np.repeat(near[-1:], max(ns + 1 - len(near), 0), axis=0)  # extended, at rest
+    expected = np.vstack([near, held])[: ns + 1]
+    np.testing.assert_array_equal(seen_high[0][0].reshape(ns + 1, 3), expected)
     assert high.cost != alone.cost  # the 3 m neighbour adds the eq. 19-20 terms
+
+
+def test_lower_priority_plans_give_separation_rows_only(one_uav):
+    """mpc.lower_priority_rows (default): a lower-priority plan is a hard separation row with
+    its eq. 19-20 terms off."""
+    sc, x, ref, near = one_uav
+    seen = []
+    ctrl = uav_controller(sc, 1, lambda p, meta: seen.append((p.nbp.copy(), p.nbf.copy())))
+    ctrl.step(0, x, ref, [NeighbourPlan(0, near, 3)], priority=2)
+    nbp, nbf = seen[0]
+    assert len(nbp) == 1 and nbf[0, 0] == 0.0 and nbf[0, 1] == 1.0
 
 
 def test_plan_from_an_earlier_sample_is_advanced(one_uav):

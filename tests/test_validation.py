@@ -105,7 +105,7 @@ def test_gaps_against_the_multistart_ipopt_reference(recorded):
     gaps = [r["gap"] for r in rows if r["solver"] == "apcmpio" and np.isfinite(r["gap"])]
     assert summary["apcmpio"]["gap_median"] == pytest.approx(float(np.median(gaps)))
     assert summary["apcmpio"]["gap_max"] == pytest.approx(max(gaps))
-    # APCMPIO is within a few percent of the optimum on the median instance (issue 3)
+    # APCMPIO is within a few percent of the optimum on the median instance
     assert summary["apcmpio"]["gap_median"] < 0.05
 
 

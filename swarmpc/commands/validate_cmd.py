@@ -1,4 +1,4 @@
-"""``swarmpc validate``: the same-instance and closed-loop solver comparisons (issue 5).
+"""``swarmpc validate``: the same-instance and closed-loop solver comparisons.
 
 1. Record the MPC instances of the scenario's closed loop driven by ``apcmpio`` (every
    ``--every``-th step), and re-solve each with every solver of ``--solvers`` and the

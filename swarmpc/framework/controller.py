@@ -4,7 +4,7 @@ Per step: every UAV's :class:`~swarmpc.framework.uav_controller.PriorityClaim` f
 at k, the priority agreement of section 3.3, then the UAVs solved in priority order, each
 against the plans of the higher-priority UAVs that can interact with it.
 
-Interaction (issue 6): UAV i depends on a higher-priority UAV j when they are within
+Interaction: UAV i depends on a higher-priority UAV j when they are within
 ``2 N_p,max step_reach + interaction_distance`` of each other at k (each moves at most
 ``step_reach`` per sample, so farther plans are culled by the per-UAV test anyway). The
 candidates come from a k-d tree (:class:`scipy.spatial.cKDTree`), so the step grows about
@@ -20,6 +20,7 @@ controllers, one per node. No global state, no printing.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -84,8 +85,10 @@ class SwarmController:
         Communication faults (:mod:`swarmpc.framework.faults`): with any fault on, plans go
         through a :class:`~swarmpc.framework.faults.Channel` (losses, delays, noisy
         positions) and the UAVs are solved one after the other in priority order, each with
-        the newest plans it has received from the higher-priority UAVs, kept 2 R^p plus the
-        margin of :class:`~swarmpc.framework.faults.MarginRule` away (plan age, noise). With
+        the newest plans it has received from the higher-priority UAVs (and, with
+        ``mpc.lower_priority_rows``, from the lower-priority ones: hard rows only), kept
+        2 R^p plus the margin of :class:`~swarmpc.framework.faults.MarginRule` away (plan
+        age, noise). With
         position noise the controllers plan with the tightened model and protection radius
         of :meth:`~swarmpc.framework.faults.FaultSettings.controller_view` (:attr:`model`,
         :attr:`settings`; the scenario's model stays in :attr:`true_model`).
@@ -126,12 +129,15 @@ class SwarmController:
         if self.faults is not None:  # with noise: tightened model and R^p (faults.py)
             self.model, self.settings = self.faults.controller_view(model, settings, self.dt)
         self._uavs: dict[int, UAVController] = {}
+        #: the plans of the last step (sample k), for the lower-priority separation rows
+        self._last_plans: dict[int, NeighbourPlan] = {}
 
     def reset(self) -> None:
         """Forget the previous plans (start of a new run)."""
         for ctrl in self._uavs.values():
             ctrl.reset()
         self.channel = None
+        self._last_plans = {}
 
     def close(self) -> None:
         """Shut the worker threads down (they are started again when needed)."""
@@ -195,7 +201,11 @@ class SwarmController:
             c.priority_claim(states[i], reference[i], leader_state, k) for i, c in enumerate(ctrls)
         ]
         ranks = agree_priorities(claims)
-        deps = self._dependencies(states, ranks, ctrls[0] if ctrls else None)
+        deps, below = self._dependencies(states, ranks, ctrls[0] if ctrls else None)
+        # the previous step's plans of the lower-priority neighbours: hard separation rows
+        # only (mpc.lower_priority_rows, docs/safety.md), so that a lower-priority UAV can
+        # keep its shifted plan whatever the higher-priority one decides now
+        last = self._last_plans if self.settings.lower_priority_rows else {}
         wave: dict[int, int] = {}
         for i in ranks:  # priority order: dependencies first
             wave[i] = 1 + max((wave[j] for j in deps[i]), default=-1)
@@ -204,6 +214,7 @@ class SwarmController:
 
         def solve(i: int) -> UAVRecord:
             nbs = [plans[j] for j in deps[i]]
+            nbs += [dataclasses.replace(last[j], priority=ranks[j]) for j in below[i] if j in last]
             return ctrls[i].step(k, states[i], reference[i], nbs, priority=ranks[i])
 
         for w in range(max(wave.values(), default=-1) + 1):
@@ -217,6 +228,7 @@ class SwarmController:
             for i, rec in zip(members, recs, strict=True):
                 records[i] = rec
                 plans[i] = ctrls[i].neighbour_plan(rec)
+        self._last_plans = {i: dataclasses.replace(p, k=k) for i, p in plans.items()}
         return records  # type: ignore[return-value]
 
     def _step_with_faults(
@@ -246,15 +258,17 @@ class SwarmController:
             [self.model.step_batch(x, self.model.hold_control(x), self.dt) for x in seen]
         )[:, [ix, iy, iz]]
         base = 2.0 * self.settings.protection_radius
+        lower = self.settings.lower_priority_rows  # their newest plans: hard rows only
         for i, rank in ranks.items():
             ch.deliver(k)
             nbs = []
             for j, rj in ranks.items():
-                if rj >= rank:
-                    break
+                if j == i or (rj > rank and not lower):
+                    continue
                 got = ch.received(k, i, j, ctrls[i].max_horizon)
                 if got is not None:  # kept 2 R^p + margin away (stale plan, noise)
-                    margin = got.margin
+                    # a lower-priority plan: 2 R^p only, as over a perfect link (uav_controller)
+                    margin = got.margin if rj < rank else 0.0
                     if held:
                         margin = held_margin(margin, own_next[i], got.positions[1], base)
                     nbs.append(
@@ -267,18 +281,21 @@ class SwarmController:
 
     def _dependencies(
         self, states: np.ndarray, ranks: dict[int, int], ctrl: UAVController | None
-    ) -> dict[int, list[int]]:
-        """Per UAV, the higher-priority UAVs it can interact with, highest first."""
+    ) -> tuple[dict[int, list[int]], dict[int, list[int]]]:
+        """Per UAV, the higher-priority UAVs it can interact with (highest first), and the
+        lower-priority ones."""
         if ctrl is None:
-            return {}
+            return {}, {}
         ix, iy, iz = self.model.position_indices
         pos = states[:, [ix, iy, iz]]
         radius = 2.0 * ctrl.reach + ctrl.interaction_distance
         near = cKDTree(pos).query_ball_point(pos, r=radius * (1.0 + 1e-9) + 1e-9)
-        return {
+        above = {
             i: sorted((j for j in near[i] if ranks[j] < ranks[i]), key=ranks.__getitem__)
             for i in ranks
         }
+        below = {i: sorted(j for j in near[i] if ranks[j] > ranks[i]) for i in ranks}
+        return above, below
 
     def _check(
         self, states: Any, reference: Any, leader_state: Any

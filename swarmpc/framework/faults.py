@@ -26,15 +26,16 @@ The paper assumes perfect links. Scenario section ``[faults]``:
     keeps from a plan: ``"reachable"`` (default, the whole bound), ``"none"`` (nothing) or a
     number >= 0 (a scale on the bound).
 ``stale_margin_cap_m``
-    Upper limit (m) of the stale-plan part of the margin (default 6 m; ``inf``: no limit).
-    Beyond about three samples of age the bound exceeds the formation's spacing; the cap
-    keeps every receiver able to find a plan (see "Margins" below).
+    Upper limit (m) of the stale-plan part of the margin (default 9 m; ``inf``: no limit).
+    From three samples of age on the bound exceeds the formation's spacing; the cap keeps
+    the receivers able to find plans that also keep their obstacle clearance (see
+    "Margins" below).
 ``margin_growth``
-    ``"held"`` (default): a plan's margin never exceeds what the receiver already holds
-    from it at its next sample (k + 1, fixed by the state at k, eq. 3): a margin that grew
-    (the plan aged, a message was lost) never makes the first separation row infeasible by
-    itself; the receiver may not close in, but is not pushed out either. ``"free"``: the
-    margin as computed.
+    ``"free"`` (default): the margin as computed. ``"held"``: a plan's margin never exceeds
+    what the receiver already holds from it at its next sample (k + 1, fixed by the state
+    at k, eq. 3), so a margin that grew (the plan aged, a message was lost) never makes the
+    first separation row infeasible by itself; the receiver may not close in, but is not
+    pushed out either.
 ``seed``
     Seed of the loss and noise draws (per step: ``default_rng([seed, k])``).
 
@@ -64,9 +65,11 @@ the plan row the receiver holds is ``D_plan(n) = |q[n] - b(n)|`` off that contin
 planned accelerations and, beyond the sender's horizon, the extrapolation error). The stale
 part of the margin is ``min(stale_margin_cap_m, scale (D_reach(n) + D_plan(n)))``. Without
 the cap the bound is sound but, from a delay of 3 samples on, wider than the formation's
-spacing (7.5 m in the paper's triangle): measured on the paper mission at delay 4, the
-uncapped margins (16-27 m) made the UAVs trade clearance for separation (7 samples inside
-an obstacle), while 6 m kept every separation and clearance (docs/faults/faults.md).
+spacing (7.5 m in the paper's triangle): measured on the paper mission at a delay of 4
+samples, the uncapped margins (16-27 m) made the UAVs trade clearance for separation (7
+samples inside an obstacle, up to 4.5 m deep), a cap of 6 m let the separation fall to
+3.1-3.4 m with a loss of 0.5, and 9 m kept both at losses 0 and 0.5
+(docs/faults/faults.md).
 
 With position noise (per-axis bound E), three measurement errors separate the planned from
 the true separation: the receiver's own position (its plan is off by it: x, y move with v
@@ -121,8 +124,8 @@ class FaultSettings:
     noise_bound_sigmas: float = 4.0
     max_plan_age_steps: int = 20
     stale_margin: str | float = "reachable"
-    stale_margin_cap_m: float = 6.0
-    margin_growth: str = "held"
+    stale_margin_cap_m: float = 9.0
+    margin_growth: str = "free"
     seed: int = 0
 
     def __post_init__(self) -> None:

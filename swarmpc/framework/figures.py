@@ -672,7 +672,7 @@ def plot_top_view(result: Result) -> Any:
     for o in obstacles:
         _add_footprint(ax, o, 0.5)
         _label(ax, o.x, o.y, o.name + (" (t = 0)" if o.moving else ""), va="center")
-        if o.moving:  # where it is at every formation snapshot (issue 7: moving obstacles)
+        if o.moving:  # where it is at every formation snapshot
             for k in snaps[1:]:
                 t = float(result.uavs[0].t[k])
                 m = o.at(t)

@@ -35,7 +35,8 @@ def ray_foot(
         Position (m), velocity (m/s) and obstacle centre (m), each of the same dimension (2 or
         3).
     ray_only
-        Restrict to the half-line ahead of the UAV (READING.md: "use the ray ahead").
+        Restrict to the half-line ahead of the UAV ("ray, not line": docs/paper_reading.md,
+        eqs. 12-18).
 
     Returns
     -------
@@ -61,7 +62,8 @@ def section_radius(radius: float, dz: float) -> float:
 
 
 def delta_h_target(z: float, z_centre: float, delta_h: float, rule: str) -> float:
-    """Altitude target z_i(k) + Delta h of eqs. 13 and 18 with READING.md's sign rule.
+    """Altitude target z_i(k) + Delta h of eqs. 13 and 18 with the sign rule of
+    docs/paper_reading.md, eqs. 13 and 18.
 
     ``rule="away_from_centre"``: climb when the UAV is at or above the obstacle's centre,
     descend when below it; ``rule="up"``: always climb (the literal sign).
@@ -78,7 +80,8 @@ def ball_avoidance(
 
     The xy term uses the horizontal section radius ``r_xy`` at the UAV's altitude (off when
     the plane misses the obstacle, ``r_xy == 0``); the z term pulls towards z_i(k) +/- Delta h
-    with READING.md's sign rule and weight r^z (Delta h / (0.1 Delta lambda_max))^2.
+    with the sign rule of docs/paper_reading.md, eqs. 13 and 18, and weight
+    r^z (Delta h / (0.1 Delta lambda_max))^2.
     """
     from swarmpc.framework.protocols import Activation
 

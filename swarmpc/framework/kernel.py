@@ -218,7 +218,11 @@ def problem_kernel(
             dx = bx - ax
             dy = by - ay
             dz = bz - az
-            h = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2) / M
+            if M == 0:  # the paper's rows: clearance at the samples only
+                fw[1] = sdf_dispatch(kinds[j], bx, by, bz, oc[j, :])
+                g[r] = select(on, ocm[j, 1] - fw[1], -1.0)
+                r += 1
+            h = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2) / (M if M > 0 else 1)
             for m in range(1, M + 1):
                 t = m / M
                 fw[m] = sdf_dispatch(kinds[j], ax + t * dx, ay + t * dy, az + t * dz, oc[j, :])
@@ -231,7 +235,7 @@ def problem_kernel(
                     low = fmax(low, fw[m + 1] + fmin(0.0, fw[m + 1] - fw[m + 2]))
                 g[r] = select(on, ocm[j, 1] - select(convex, low, lip), -1.0)
                 r += 1
-            fw[0] = fw[M]
+            fw[0] = fw[M]  # (M = 0: fw[0] is not read)
             ax = bx
             ay = by
             az = bz

@@ -14,7 +14,8 @@ Convention (sample-and-hold, the segment active at ``t_k`` rules ``[t_k, t_k + d
       values, so a change of segment at ``t_k`` is already visible at sample ``k``);
     * ``x_{k+1} = x_k + v_k dt sin(psi_k)``, ``y_{k+1} = y_k + v_k dt cos(psi_k)``,
       ``z_{k+1} = z_k + lambda_k dt`` (eq. 3, first three rows; yaw from +Y towards +X);
-    * ``psi_{k+1} = psi_k + seg(t_k).yaw_rate dt`` (yaw is not wrapped, READING.md).
+    * ``psi_{k+1} = psi_k + seg(t_k).yaw_rate dt`` (yaw is not wrapped; docs/paper_reading.md,
+      eq. 3).
 
     Hence with Table 3 at ``dt = 0.5 s`` the climb at 4 m/s on ``[47, 50.5)`` acts on the seven
     samples ``t = 47.0, 47.5, ..., 50.0`` and ``z(50.5) = 10 + 7 * 0.5 * 4 = 24`` m exactly.

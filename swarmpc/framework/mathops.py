@@ -11,7 +11,7 @@ plain scalar code over the names defined here (``sqrt``, ``sin``, ``fmax``, ``se
     the population solvers, which evaluate thousands of candidates per MPC step;
 ``"casadi"``
     CasADi SX operations; the same code then yields the symbolic expression that IPOPT
-    differentiates (DESIGN.md: one definition, two consumers).
+    differentiates (one definition, two consumers).
 
 Rules for code written over this vocabulary: no Python ``if`` on a value that may be symbolic
 (use :func:`select`), indexing ``a[i]`` / ``a[i, j]`` only, loops over Python or numba ints.

@@ -41,7 +41,8 @@ def priority_order(
 def horizon_for(activations: Sequence[Activation], rule: str, long: int, short: int) -> int:
     """Eq. 23: N_p_s when an obstacle is detected, else N_p_l.
 
-    ``rule="avoidance_term_on"`` (READING.md): detected = within d^d and an avoidance term on;
+    ``rule="avoidance_term_on"`` (docs/paper_reading.md, eq. 23): detected = within d^d and an
+    avoidance term on;
     ``rule="within_distance"``: any obstacle within d^d (the literal text).
     """
     if rule == "within_distance":

@@ -107,7 +107,8 @@ def row_count(
     six workspace rows per sample after ``position_delay_steps``."""
     free_steps = max(horizon - model.position_delay_steps, 0)
     return (
-        horizon * model.n_constraint_rows + (n_clearance * substeps + n_neighbours + 6) * free_steps
+        horizon * model.n_constraint_rows
+        + (n_clearance * max(substeps, 1) + n_neighbours + 6) * free_steps
     )
 
 
@@ -210,7 +211,8 @@ class MPCProblem:
         N_s >= N_p: steps over which the hard rows are evaluated, the plan continued beyond
         N_p by the model's ``continuation`` (docs/safety.md); None or anything below N_p means N_p.
     substeps
-        Sub-steps per step of the continuous clearance rows (>= 1).
+        Sub-steps per step of the continuous clearance rows (>= 1); 0: clearance at the
+        samples only (the paper's rows).
     workspace_bounds
         ``[x_min, x_max, y_min, y_max, z_min, z_max]`` (m) the positions must keep (the
         required margin already applied); infinite sides are unbounded.
@@ -250,8 +252,8 @@ class MPCProblem:
         self.horizon = int(horizon)
         self.safety_horizon = max(self.horizon, int(safety_horizon or 0))
         self.substeps = int(substeps)
-        if self.substeps < 1:
-            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        if self.substeps < 0:
+            raise ValueError(f"substeps must be >= 0, got {substeps}")
         wsb = np.array(
             workspace_bounds if workspace_bounds is not None else [-np.inf, np.inf] * 3,
             dtype=float,
@@ -319,7 +321,7 @@ class MPCProblem:
                 *rest,
                 np.zeros((self.safety_horizon + 1, self.n_x)),
                 np.zeros(self.n_rows),
-                np.zeros(self.substeps + 1),
+                np.zeros(max(self.substeps, 1) + 1),
                 np.zeros((self.control_horizon, self.n_u)),
                 np.zeros(self.n_x),
             )
@@ -358,7 +360,9 @@ class MPCProblem:
             return Evaluation(
                 np.inf, np.inf, np.inf, np.full(self.n_rows, np.inf), np.inf, False, traj * np.nan
             )
-        jxy, jz = self.kernels.kernel(U, *self._kernel_args(), traj, g, np.zeros(self.substeps + 1))
+        jxy, jz = self.kernels.kernel(
+            U, *self._kernel_args(), traj, g, np.zeros(max(self.substeps, 1) + 1)
+        )
         viol = float(np.sum(np.maximum(g, 0.0)))
         return Evaluation(
             cost=float(jxy + jz),
@@ -379,7 +383,7 @@ class MPCProblem:
             ns, d = self.safety_horizon, self.model.position_delay_steps
             seg = np.arange(d, ns) + 1
             parts = [np.repeat(np.arange(ns) + 1, self.model.n_constraint_rows)]
-            parts += [np.repeat(seg, self.substeps)] * len(self.clearance_kinds)
+            parts += [np.repeat(seg, max(self.substeps, 1))] * len(self.clearance_kinds)
             parts += [seg] * len(self.nbp)
             parts.append(np.repeat(np.arange(d + 1, ns + 1), 6))
             self._row_steps = np.concatenate(parts).astype(np.int64)
@@ -590,7 +594,7 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         mats["wsb"],
         traj,
         g,
-        [0.0] * (M + 1),
+        [0.0] * (max(M, 1) + 1),
     )
     sym = SymbolicProblem(x=x, p=p, f=jxy + jz, f_xy=jxy, f_z=jz, g=g, n_rows=problem.n_rows)
     with _LOCK:

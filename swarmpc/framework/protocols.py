@@ -131,8 +131,9 @@ class MotionModel(abc.ABC):
 class Activation:
     """What an obstacle contributes to one UAV's MPC problem at time k.
 
-    Decided numerically from the state at time k only (READING.md: terms are switched from the
-    state at k, not inside the prediction) and passed to the problem as parameters.
+    Decided numerically from the state at time k only (terms are switched from the state at
+    k, not inside the prediction; docs/paper_reading.md, eqs. 12-18) and passed to the problem
+    as parameters.
 
     Attributes
     ----------
@@ -256,7 +257,7 @@ class Obstacle(abc.ABC):
         """One-line description for summaries and figure legends."""
         return f"{self.kind} {self.name}"
 
-    # --- moving obstacles (issue 7): a constant velocity known to the UAVs ----------------
+    # --- moving obstacles: a constant velocity known to the UAVs --------------------------
     # The geometry (parameter row, sdf, FCL object) is the obstacle at t = 0; at time t it is
     # translated by velocity * t. Works for every obstacle kind, built-in or plugin.
     @property

@@ -1,7 +1,7 @@
-"""MPC settings: the paper's parameters (Tables 7 and 8) and every reading of READING.md.
+"""MPC settings: the paper's parameters (Tables 7 and 8) and every reading of the paper.
 
-Every ambiguous part of the paper is a named field here with the paper's (or READING.md's)
-default; nothing in the problem is a silent constant.
+Every ambiguous part of the paper is a named field here with the paper's default (or the one
+of docs/paper_reading.md); nothing in the problem is a silent constant.
 """
 
 from __future__ import annotations
@@ -28,13 +28,13 @@ class MPCSettings:
         hard clearance the swarm loses recursive feasibility at mountain 2 (README, "Departures
         from the paper"). ``--set mpc.horizon_short=3`` restores the paper's setting.
     control_horizon
-        N_m (Table 8: 3). Beyond N_m the last control is held (eq. 9, READING.md).
+        N_m (Table 8: 3). Beyond N_m the last control is held (docs/paper_reading.md, eq. 9).
     q_xy, q_z, q_xy_terminal, q_z_terminal
         Q^xy = diag(0.1, 0.1, 15) on (e_x, e_y, e_psi [rad]), Q^z = 0.1, terminal weights the
         same (Table 8, eqs. 10-11).
     r_xy, r_z
         R^xy = diag(0.001, 0.001) on (v_c, psi_c), R^z = 0.001 on z_c: the command values
-        themselves are penalised (READING.md).
+        themselves are penalised (docs/paper_reading.md, eqs. 10-11).
     r_obs_xy, r_obs_z
         Basic obstacle weights r^xy = 15, r^z = 0.1 (Table 7, eqs. 12-18).
     r_uav_xy, r_uav_z
@@ -57,20 +57,22 @@ class MPCSettings:
         coupled IPOPT kept every clearance).
     ray_only
         Use the velocity ray ahead of the UAV, not the whole line, for d^ss, d^cs, d^hs and
-        z_n (READING.md). True.
+        z_n (docs/paper_reading.md, eqs. 12-18). True.
     delta_h_sign
-        ``"away_from_centre"`` (READING.md: climb above a centre below, descend below a centre
-        above) or ``"up"`` (always climb, the literal sign of eqs. 13 and 18).
+        ``"away_from_centre"`` (climb above a centre below, descend below a centre above;
+        docs/paper_reading.md, eqs. 13 and 18) or ``"up"`` (always climb, the literal sign of
+        eqs. 13 and 18).
     detection_rule
-        Eq. 23's "obstacles within detection distance": ``"avoidance_term_on"`` (READING.md:
-        an obstacle within d^d whose avoidance term is on) or ``"within_distance"`` (literal).
+        Eq. 23's "obstacles within detection distance": ``"avoidance_term_on"`` (an obstacle
+        within d^d whose avoidance term is on; docs/paper_reading.md, eq. 23) or
+        ``"within_distance"`` (literal).
     leap_when_above_footprint
         A UAV already above a finite cylinder's footprint uses the leap (z) term, eq. 16's
-        comparison being meaningless there (READING.md). True.
+        comparison being meaningless there (docs/paper_reading.md, eqs. 14-16). True.
     barrier_epsilon
         The xy barrier 1/(d - R^p - R) of eqs. 12, 14, 17 and the 1/d of eqs. 19-20 are
         continued linearly (C1) below this gap (m), so they never reward penetration and stay
-        finite (READING.md). 0.1 m.
+        finite (docs/paper_reading.md, eqs. 12, 14 and 17). 0.1 m.
     cylinder_weight_min_altitude
         Floor (m) on z_i(k) in r_c^z = r^z ((h + R^p)/z_i(k))^2 (eq. 15), which the paper leaves
         undefined for z <= 0. 1 m.
@@ -80,7 +82,8 @@ class MPCSettings:
         2 R^p (the paper).
     intrusion_rule
         ``"no_growth"``: required clearance = min(R^p, current clearance) (an intrusion that
-        exists at time k may not grow; READING.md's start above jungle area 1), or
+        exists at time k may not grow; the paper's start above jungle area 1,
+        docs/paper_reading.md, Section 4.2, feasibility), or
         ``"strict"``: clearance >= R^p always.
     feasibility_tolerance
         A plan is feasible when the summed positive part of its hard-constraint rows is at
@@ -96,13 +99,26 @@ class MPCSettings:
         M: each step's segment p(s) -> p(s+1) is cut into M sub-steps and the clearance row
         of a sub-step is the certified lower bound (f_0 + f_1 - h) / 2 of the signed distance
         along it (1-Lipschitz), so clearance holds along the whole motion, not only at the
-        samples. Default 4. docs/safety.md.
+        samples. Default 4; 0 is the paper's setting (clearance rows at the samples only).
+        docs/safety.md.
     safety_layer
         ``"manoeuvres"`` (default): a plan whose rows over the safety horizon do not hold is
         replaced by the best plan of a manoeuvre library (hold, brake, climb, descend, turn
         at the rate limits and their combinations, the last certified plan shifted) whose
         rows hold; recorded per step and counted (docs/safety.md). ``"off"``: the fallback
         chain alone.
+    lower_priority_rows
+        True (default): a UAV also keeps the hard separation (2 R^p, along every step) from
+        the plans that the *lower*-priority UAVs near it broadcast at the previous sample,
+        shifted to the current one; their terms of eqs. 19-20 stay off, as in section 3.3.
+        A lower-priority UAV can then always keep its own shifted plan, whatever the
+        higher-priority ones decide (the priority order may change from one step to the
+        next). False: the paper's rule, lower-priority UAVs are ignored. docs/safety.md.
+    safety_repair_solver
+        Registered solver of the safety layer's coupled re-solve (docs/safety.md); default
+        ``"apcmpio"`` (a population search finds a feasible plan, or the least violation,
+        where a gradient method started from an infeasible point may not); ``"own"``: the
+        run's own solver.
     """
 
     horizon_long: int = 6
@@ -135,6 +151,8 @@ class MPCSettings:
     safety_horizon: int = 10
     clearance_substeps: int = 4
     safety_layer: Literal["manoeuvres", "off"] = "manoeuvres"
+    lower_priority_rows: bool = True
+    safety_repair_solver: str = "apcmpio"
 
     def __post_init__(self) -> None:
         def positive_int(name: str) -> None:
@@ -142,7 +160,7 @@ class MPCSettings:
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigurationError(f"must be a positive integer, got {v!r}", f"mpc.{name}")
 
-        for name in ("horizon_long", "horizon_short", "control_horizon", "clearance_substeps"):
+        for name in ("horizon_long", "horizon_short", "control_horizon"):
             positive_int(name)
         sh = self.safety_horizon
         if isinstance(sh, bool) or not isinstance(sh, int) or not 0 <= sh <= 200:
@@ -150,9 +168,10 @@ class MPCSettings:
                 f"must be an integer in [0, 200] (steps; 0: the prediction horizon), got {sh!r}",
                 "mpc.safety_horizon",
             )
-        if self.clearance_substeps > 64:
+        cs = self.clearance_substeps
+        if isinstance(cs, bool) or not isinstance(cs, int) or not 0 <= cs <= 64:
             raise ConfigurationError(
-                f"must be an integer in [1, 64], got {self.clearance_substeps!r}",
+                f"must be an integer in [0, 64] (0: clearance at the samples only), got {cs!r}",
                 "mpc.clearance_substeps",
             )
         if self.horizon_short < 2 or self.horizon_long < 2:
@@ -207,6 +226,12 @@ class MPCSettings:
                     f"must be one of {', '.join(allowed)}, got {getattr(self, name)!r}",
                     f"mpc.{name}",
                 )
+        rs = self.safety_repair_solver
+        if not isinstance(rs, str) or not rs.strip():
+            raise ConfigurationError(
+                f"must be a registered solver name or 'own', got {rs!r}",
+                "mpc.safety_repair_solver",
+            )
         u = self.uav_activation_distance
         if u is not None and not (math.isfinite(u) and u > 0):
             raise ConfigurationError(f"must be > 0, got {u!r}", "mpc.uav_activation_distance")

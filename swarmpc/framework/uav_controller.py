@@ -4,8 +4,9 @@ One :class:`UAVController` per UAV: a distributed stack runs one per node, and
 :class:`swarmpc.framework.controller.SwarmController` is a loop over them in priority order.
 Per step: activation of the obstacle terms from the state at k, horizon switch (eq. 23),
 the UAV-UAV terms against the plans of the higher-priority neighbours (section 3.3, eqs.
-19-20; lower-priority plans are ignored), problem assembly, semi-decoupled or coupled solve,
-and the documented fallback chain. No global state, no printing.
+19-20; lower-priority plans give hard separation rows only, docs/safety.md), problem
+assembly, semi-decoupled or coupled solve, and the documented fallback chain. No global
+state, no printing.
 
 Fallback chain, as implemented (the name is recorded per step in :attr:`UAVRecord.fallback`,
 None when the solver's own answer is applied; the status in :attr:`UAVRecord.status`):
@@ -332,6 +333,11 @@ class UAVController:
         from swarmpc.obstacles.groups import ObstacleGroups
 
         self._groups = ObstacleGroups(self.obstacles, settings.protection_radius)
+        self._repair: Solver | None = None
+        if settings.safety_repair_solver != "own":  # an unknown name fails here, not mid-run
+            from swarmpc.framework.registry import solvers
+
+            solvers.get(settings.safety_repair_solver)
         self._prev_plan: np.ndarray | None = None
         #: the last plan that held every hard row, and the sample it was made at
         self._certified: tuple[int, np.ndarray] | None = None
@@ -447,8 +453,9 @@ class UAVController:
             more rows are allowed and ignored.
         neighbours
             Plans received from the other UAVs. Those of higher priority (smaller rank than
-            ``priority``) are avoided (eqs. 19-20, hard separation); the others are ignored
-            (section 3.3).
+            ``priority``) are avoided (eqs. 19-20, hard separation); the others (section 3.3:
+            ignored) give hard separation rows only when ``mpc.lower_priority_rows`` is on
+            (pass their plans of the previous sample, ``k`` set, as SwarmController does).
         priority
             This UAV's rank (1 = highest), e.g. from :func:`agree_priorities`.
 
@@ -491,9 +498,10 @@ class UAVController:
 
     def _higher_priority_plans(
         self, k: int, neighbours: Sequence[NeighbourPlan], priority: int
-    ) -> list[tuple[np.ndarray, float]]:
-        """Validated positions (m, 3) and extra separation (m) of the higher-priority plans,
-        highest first."""
+    ) -> list[tuple[np.ndarray, float, bool]]:
+        """Validated positions (m, 3), extra separation (m) and "rows only" of the plans to
+        avoid: the higher-priority ones, highest first (terms and rows, eqs. 19-20), then,
+        with ``mpc.lower_priority_rows``, the lower-priority ones (hard rows only)."""
         kept: list[tuple[int, int, np.ndarray, float]] = []
         seen: set[int] = set()
         ranks: dict[int, int] = {}  # rank -> index in neighbours
@@ -542,10 +550,10 @@ class UAVController:
                 raise ConfigurationError(
                     f"must be a finite number >= 0 (m), got {margin!r}", f"{name}.margin"
                 )
-            if rank < priority:
+            if rank < priority or self.settings.lower_priority_rows:
                 kept.append((rank, uid, q, float(margin)))
         kept.sort(key=lambda t: (t[0], t[1]))
-        return [(q, m) for _, _, q, m in kept]
+        return [(q, m, rank > priority) for rank, _, q, m in kept]
 
     # --- internals ---------------------------------------------------------------------
     def _position(self, x: np.ndarray) -> np.ndarray:
@@ -581,7 +589,7 @@ class UAVController:
         horizon: int,
         rank: int,
         acts: list[Activation],
-        plans: list[tuple[np.ndarray, float]],
+        plans: list[tuple[np.ndarray, float, bool]],
     ) -> UAVRecord:
         i = self.uav_id
         p0 = self._position(x0)
@@ -617,7 +625,7 @@ class UAVController:
 
             def repair(U: np.ndarray) -> SolveResult:
                 pr = self._problem(base, free=tuple(range(self.model.n_u)), ufix=U, tag=(i, "xyz"))
-                return self._call_solver(pr, U, rng, k)
+                return self._call_solver(pr, U, rng, k, self._repair_solver())
 
             plan, ev, safety = self._safety_layer(full, plan, ev, k, repair)
             if safety == "uncertified":
@@ -682,7 +690,9 @@ class UAVController:
         horizon); the cheapest one that holds every row is applied. When none does, the
         solver is run once more on the coupled problem (all controls free), started from the
         least-violating candidate (``repair``; verdict ``"manoeuvre:repair"`` when its answer
-        holds every row). Otherwise the candidate (or ``plan``) whose first violated row lies
+        holds every row; the solver is ``mpc.safety_repair_solver``, APCMPIO by default: a
+        population search that minimises the violation when nothing is feasible). Otherwise
+        the candidate (or ``plan``) whose first violated row lies
         furthest ahead is applied (ties: the least violation), and the verdict is
         ``"uncertified"``.
         """
@@ -746,8 +756,25 @@ class UAVController:
             meta = {"k": k, "uav": self.uav_id, "part": problem.tag[1], "warm_start": warm.copy()}
             self.problem_hook(problem, meta)
 
+    def _repair_solver(self) -> Solver:
+        """The solver of the safety layer's coupled re-solve (``mpc.safety_repair_solver``:
+        a registered name, or ``"own"`` for this controller's own solver)."""
+        name = self.settings.safety_repair_solver
+        if name == "own" or name == getattr(self.solver, "name", None):
+            return self.solver
+        if self._repair is None:
+            from swarmpc.framework.registry import solvers
+
+            self._repair = solvers.get(name)()
+        return self._repair
+
     def _call_solver(
-        self, problem: MPCProblem, warm: np.ndarray, rng: np.random.Generator, k: int
+        self,
+        problem: MPCProblem,
+        warm: np.ndarray,
+        rng: np.random.Generator,
+        k: int,
+        solver: Solver | None = None,
     ) -> SolveResult:
         """The plugin's result for one subproblem (step 1 of the chain, module docstring).
 
@@ -756,8 +783,9 @@ class UAVController:
         ``"shifted_plan"``). Configuration, plugin and missing-dependency errors propagate.
         """
         part = problem.tag[1]
+        solver = solver if solver is not None else self.solver
         try:
-            res = self.solver.solve(problem, warm, rng)
+            res = solver.solve(problem, warm, rng)
         except (ConfigurationError, PluginError, MissingDependencyError):
             raise
         except Exception as exc:  # a failing plugin must not stop the swarm
@@ -922,7 +950,7 @@ class UAVController:
         # culling it leaves cost and violation unchanged
         nom = self._nominal(x0, warm, ns)
         nbs, flags = [], []
-        for q, extra in plans:
+        for q, extra, rows_only in plans:
             qq = _extend(q, ns)
             dist = np.linalg.norm(qq - p0, axis=1)
             hop = np.r_[np.linalg.norm(np.diff(qq, axis=0), axis=1), 0.0]
@@ -931,7 +959,7 @@ class UAVController:
                 continue
             d_now = float(dist[0])
             d_pred = float(np.min(np.linalg.norm(nom[: horizon + 1] - qq[: horizon + 1], axis=1)))
-            term = d_now < s.uav_activation or d_pred < s.uav_activation
+            term = not rows_only and (d_now < s.uav_activation or d_pred < s.uav_activation)
             need = 2 * rp + extra
             sep = need if s.intrusion_rule == "strict" else min(need, d_now)
             nbs.append(qq)

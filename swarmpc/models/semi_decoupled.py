@@ -2,7 +2,7 @@
 
 State ``X = [x, y, v, psi, z, lambda]`` (m, m, m/s, rad, m, m/s), the paper's order (section
 2.2); control ``U = [v_c, psi_c, z_c]`` (m/s, rad, m). Yaw is measured from +Y towards +X and
-is not wrapped (READING.md).
+is not wrapped (docs/paper_reading.md, eq. 3).
 """
 
 from __future__ import annotations
@@ -55,7 +55,8 @@ class SemiDecoupledModel(MotionModel):
     psi_min, psi_max
         Yaw bounds (rad), Table 5: 0, 2 pi. Only enforced when ``enforce_yaw_bounds``.
     enforce_yaw_bounds
-        READING.md: the paper lets psi go negative (unwrapped); default False.
+        The paper lets psi go negative (unwrapped; docs/paper_reading.md, Table 5); default
+        False.
     lambda_min, lambda_max
         Vertical speed bounds (m/s), Table 5: -5, 5.
     dv_max, dpsi_max, dlambda_max
@@ -185,7 +186,10 @@ class SemiDecoupledModel(MotionModel):
 
     @staticmethod
     def step(x, u, mp):
-        """Eq. 3: one sample of the semi-decoupled model (lambda update uses z(k), READING)."""
+        """Eq. 3: one sample of the semi-decoupled model.
+
+        The lambda update uses z(k) (docs/paper_reading.md, eq. 3).
+        """
         tau = mp[0]
         return (
             x[0] + x[2] * tau * sin(x[3]),
@@ -230,7 +234,7 @@ class SemiDecoupledModel(MotionModel):
 
     @staticmethod
     def control_box(x, mp):
-        """State-dependent admissible control box (READING.md, constraints of eq. 5).
+        """State-dependent admissible control box (docs/paper_reading.md, eq. 5).
 
         With eq. 3 the rate limits are boxes on the command given the state:
         ``|v_c - v| <= beta_v dv_max``, ``|psi_c - psi| <= beta_psi dpsi_max`` and

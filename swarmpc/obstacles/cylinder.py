@@ -82,7 +82,7 @@ class Cylinder(KeyTable, Obstacle):
         return select(prm[4] > 0.5, qr, finite)
 
     def activation(self, state: np.ndarray, settings: Any) -> Activation:
-        """Eqs. 14-16 with READING.md's readings.
+        """Eqs. 14-16 with the project's readings (docs/paper_reading.md, eqs. 14-16).
 
         Off when z_i(k) > h + R^p (eq. 14 first case); otherwise on when the obstacle is
         within d^d and the horizontal velocity ray passes within R^p + R_c of its axis (d^cs).

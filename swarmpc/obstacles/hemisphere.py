@@ -78,8 +78,9 @@ class Hemisphere(KeyTable, Obstacle):
 
     def activation(self, state: np.ndarray, settings: Any) -> Activation:
         """Eqs. 17-18: off when z_n (altitude of the point of the velocity ray closest to the
-        centre, READING.md) is below the base plane; else on when within d^d and d^hs < R^p +
-        R_h. The xy term uses the section radius at z_i(k); the z term climbs away."""
+        centre; docs/paper_reading.md, eqs. 17-18) is below the base plane; else on when
+        within d^d and d^hs < R^p + R_h. The xy term uses the section radius at z_i(k); the z
+        term climbs away."""
         x, y, v, psi, z, lam = (float(s) for s in state[:6])
         p = np.array([x, y, z])
         c = np.array([self.x, self.y, self.z])

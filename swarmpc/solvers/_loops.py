@@ -179,7 +179,8 @@ def pio_family_loop(
         wsum = 0.0
         centre[:] = 0.0
         for i in range(half):
-            wi = 1.0 / (F[i] + fit_eps)  # fitness grows as the cost falls (READING.md)
+            # fitness grows as the cost falls (docs/paper_reading.md, eqs. 2 and 31)
+            wi = 1.0 / (F[i] + fit_eps)
             wsum += wi
             for d in range(m):
                 centre[d] += wi * X[i, d]

@@ -1,4 +1,4 @@
-"""``apcmpio+ipopt``: APCMPIO's best answer polished by IPOPT (issue 5, a hybrid baseline).
+"""``apcmpio+ipopt``: APCMPIO's best answer polished by IPOPT (a hybrid baseline).
 
 The metaheuristic finds the basin (it explores the whole admissible box), the gradient solver
 converges to the local optimum inside it. Both work on the same problem definition; the

@@ -65,7 +65,7 @@ class IpoptSolver(Solver):
     name: ClassVar[str] = "ipopt"
     preferred_decoupling: ClassVar[str] = "coupled"
     max_iter: int = 200
-    max_wall_time: float = 1.0
+    max_wall_time: float = 5.0
     tol: float = 1e-8
     constr_viol_tol: float = 1e-8
     warm_start_multipliers: bool = True

@@ -1,7 +1,8 @@
 """The pigeon-inspired family: PIO (eqs. 1-2), CMPIO (ref. 45) and APCMPIO (eqs. 24-31).
 
 One configurable class (nevergrad style); the three registered solvers are configured
-instances of it. Defaults are Table 8 with READING.md's reading of its shifted rows.
+instances of it. Defaults are Table 8 with the reading of its shifted rows in
+docs/paper_reading.md, Table 8 (solver rows).
 """
 
 from __future__ import annotations
@@ -34,11 +35,11 @@ class PIOFamily(PopulationSolver):
         (APCMPIO: roulette-selected round(Ñ p_m) pigeons in phase 1, a random p_m share in
         phase 2).
     mutation_probability
-        p_m = 0.06 (Table 8, READING.md).
+        p_m = 0.06 (Table 8; docs/paper_reading.md, Table 8 (solver rows)).
     adaptive_weight
         Use eq. 25's adaptive weight in the velocity update (APCMPIO).
     omega_min, omega_max
-        1.0 and 1.5 (Table 8, READING.md).
+        1.0 and 1.5 (Table 8; docs/paper_reading.md, Table 8 (solver rows)).
     elitist_phase2
         APCMPIO's phase 2: parents = best half, children = parents moved towards the parents'
         weighted centre (eq. 31), next population = best half of parents and children.
@@ -47,10 +48,11 @@ class PIOFamily(PopulationSolver):
     stagnation_window_phase2, stagnation_threshold_phase2
         CMPIO N_p_2 = 2 and alpha_2 = 0.02 (Table 8).
     population_floor
-        Phase 2 halves the population (eq. 2) down to this floor (READING.md: at least 2, so
-        that the landmark operator still has a centre).
+        Phase 2 halves the population (eq. 2) down to this floor (at least 2, so that the
+        landmark operator still has a centre; docs/paper_reading.md, eqs. 1-2).
     fitness_epsilon
-        The landmark centre weights pigeons by 1 / (F + epsilon) (READING.md).
+        The landmark centre weights pigeons by 1 / (F + epsilon) (docs/paper_reading.md,
+        eqs. 2 and 31).
     """
 
     name: ClassVar[str] = "pio_family"

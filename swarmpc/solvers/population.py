@@ -2,11 +2,12 @@
 incumbent rule and the result / fallback logic.
 
 The search runs in coordinates normalised to the state-dependent admissible control box
-(READING.md: the Cauchy scale p = 1 and the map-compass factor then mean the same for a speed
-in m/s and a yaw in rad). Each candidate is decoded to controls and evaluated by the shared
-compiled kernel (:func:`swarmpc.framework.kernel.member_eval`); the incumbent is chosen by
-Deb's feasibility rules (feasible beats infeasible; among feasible the lower cost; among
-infeasible the lower violation), which is the paper's "global best" with its step 6 check.
+(docs/paper_reading.md, Section 4: the Cauchy scale p = 1 and the map-compass factor then mean
+the same for a speed in m/s and a yaw in rad). Each candidate is decoded to controls and
+evaluated by the shared compiled kernel (:func:`swarmpc.framework.kernel.member_eval`); the
+incumbent is chosen by Deb's feasibility rules (feasible beats infeasible; among feasible the
+lower cost; among infeasible the lower violation), which is the paper's "global best" with its
+step 6 check.
 The result's status is ``"feasible"`` or ``"no_feasible_candidate"`` (the least violation is
 then returned, fallback ``"least_violation"``).
 """
@@ -63,7 +64,8 @@ class PopulationSolver(Solver):
     seed_warm_start
         Seed one candidate with the warm start (the shifted previous plan).
     seed_hold
-        Seed one candidate with the hold-the-current-state plan (READING.md: it mattered).
+        Seed one candidate with the hold-the-current-state plan (it mattered;
+        docs/paper_reading.md, Section 4.2, initialisation).
     """
 
     name: ClassVar[str] = ""

@@ -1,4 +1,4 @@
-"""Closed-loop comparison of solvers over seeds (the paper's Figs. 21-22, issue 5).
+"""Closed-loop comparison of solvers over seeds (the paper's Figs. 21-22).
 
 Every (solver, seed) pair drives the swarm through the whole scenario with
 :func:`swarmpc.framework.simulator.simulate`; each run is an independent task

@@ -2,8 +2,8 @@
 
 Every validation task (one recorded instance re-solved by every solver, one closed-loop run of
 one solver and seed) is a pure function of its arguments, so the results are identical
-whatever executes them (issue 5, parallel and distributed runs). :func:`make_executor` picks
-the executor from the ``--workers`` / ``--scheduler`` options:
+whatever executes them: serial, parallel or distributed. :func:`make_executor` picks the
+executor from the ``--workers`` / ``--scheduler`` options:
 
 ``workers`` None or 1, no scheduler
     :class:`SerialExecutor`: every task runs in this process, in submission order.

@@ -4,13 +4,13 @@ A closed-loop run with :func:`record_instances` keeps each
 :class:`~swarmpc.framework.problem.MPCProblem` (its parameters: state at k, reference,
 horizon, active terms, neighbour plans, required clearances) with the warm start the
 controller gave the solver. Re-solving an instance with any solver therefore solves exactly
-the problem the closed loop posed (issue 5, same-instance comparison; the solve-step
-benchmark).
+the problem the closed loop posed (the same-instance comparison; the solve-step benchmark).
 
 Phases (for the per-phase distributions), the first that applies:
 
 ``"obstacle nearby"``
-    at least one obstacle avoidance term is on (eqs. 12-18; READING.md's "detected").
+    at least one obstacle avoidance term is on (eqs. 12-18; "detected" as in
+    docs/paper_reading.md, eq. 23).
 ``"formation change"``
     a formation change time lies in [t_k - ``settle_s``, t_k + N_p tau] (the schedule
     switches within the horizon, or switched less than ``settle_s`` ago).

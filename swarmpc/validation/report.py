@@ -3,8 +3,8 @@
 Files (all written atomically with :func:`swarmpc.framework.results.atomic_write`):
 
 ``report.md``
-    Tables a reader can judge, the figures, the command, the targets of issue 5 next to the
-    measured values.
+    Tables a reader can judge, the figures, the command, the validation targets (see
+    :func:`targets`) next to the measured values.
 ``validation.json``
     :func:`~swarmpc.validation.same_instance.summarise` (per solver ``gap_median``,
     ``gap_p95``, ``gap_max``, ``infeasible_instances``, ``hard_violations``,
@@ -41,7 +41,7 @@ from swarmpc.validation.closed_loop import METRICS, LoopRun, aggregate
 from swarmpc.validation.instances import PHASES
 from swarmpc.validation.same_instance import REFERENCE, summarise
 
-#: relative cost margin for "a beats b" on one instance (issue 5: hybrid against IPOPT)
+#: relative cost margin for "a beats b" on one instance (the hybrid against IPOPT)
 WIN_MARGIN = 1e-9
 #: floor of the relative margin's denominator (the gap's epsilon)
 WIN_EPSILON = 1e-6
@@ -204,7 +204,12 @@ def targets(
     closed: Mapping[str, Mapping[str, Any]],
     wins: Mapping[str, int] | None,
 ) -> list[dict[str, Any]]:
-    """The targets of issue 5 with the measured values (``met`` None when not measured)."""
+    """The validation targets with the measured values (``met`` None when not measured).
+
+    The targets: APCMPIO's median and p95 gap to IPOPT, a feasible APCMPIO answer wherever a
+    feasible plan is known, no hard violations in the applied controls, the hybrid's median
+    gap, its wins over IPOPT (counted) and the paper's Fig. 22 ordering.
+    """
     out: list[dict[str, Any]] = []
     apc = summary.get("apcmpio")
     hyb = summary.get("apcmpio+ipopt")
@@ -641,7 +646,7 @@ def report_markdown(
         parts += ["![solve times](solve_time_distribution.png)", ""]
     verdict = {True: "yes", False: "**no**", None: "(counted)"}
     parts += [
-        "## Targets of issue 5",
+        "## Targets",
         "",
         md_table(
             ["target", "measured", "met"],

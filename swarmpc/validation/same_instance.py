@@ -1,4 +1,4 @@
-"""Same-instance comparison: recorded MPC instances re-solved by every solver (issue 5).
+"""Same-instance comparison: recorded MPC instances re-solved by every solver.
 
 For each recorded instance every solver under test solves the problem from the warm start
 the closed loop gave it. The reference is the best cost found on the instance: by the solvers
