@@ -112,6 +112,12 @@ def build_parser() -> argparse.ArgumentParser:
     va.add_argument("--faults", action="store_true", help="communication-fault sweep instead")
     va.add_argument("--losses", default="0,0.1,0.2,0.3,0.4,0.5", help="--faults: packet-loss rates")
     va.add_argument("--delays", default="0,1,2,3,4", help="--faults: delays (steps)")
+    va.add_argument(
+        "--noises",
+        default=None,
+        help="--faults: position-noise standard deviations (m), e.g. 0,0.1,0.2; "
+        "default the scenario's",
+    )
     va.add_argument("--quiet", action="store_true", help="no progress output")
 
     ve = sub.add_parser("verify", help="re-simulate a result directory and certify its safety")

@@ -180,9 +180,11 @@ def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
         "## Margins (`swarmpc.framework.faults`)",
         "",
         f"Stale plans: `stale_margin = {f.stale_margin!r}`, "
-        f"`stale_margin_cap_m = {f.stale_margin_cap_m:g}`. A plan a samples old faces the "
-        "receiver's first controlled sample n = a + 1 samples after it was made; the sender "
-        "flew its first command, then may have re-planned: with |w(k+1) - w(k)| <= a_max tau "
+        f"`stale_margin_cap_m = {f.stale_margin_cap_m:g}`, `margin_growth = "
+        f"{f.margin_growth!r}`. The receiver's position at k + 1 is fixed by its state at k "
+        "(eq. 3), so the first separation row its control acts on (the step k + 1 -> k + 2) "
+        "faces a plan a samples old n = a + 2 samples after it was made; the sender flew its "
+        "first command, then may have re-planned: with |w(k+1) - w(k)| <= a_max tau "
         f"(a_max = hypot(dv_max, v_max dpsi_max, dlambda_max) = {a_max:.2f} m/s^2) and "
         f"|w - w'| <= c_max = hypot(2 v_max, lambda_max - lambda_min) = {c_max:.1f} m/s "
         "(Table 5, eq. 5) it is within D_reach(n) = tau sum_{l=2}^{n-1} min(c_max, a_max tau "
@@ -191,7 +193,7 @@ def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
         "",
         md_table(
             ["plan age (samples)", *[str(a) for a in ages]],
-            [["D_reach (m)", *[f"{rule.reach(a + 1):.2f}" for a in ages]]],
+            [["D_reach(a + 2) (m)", *[f"{rule.reach(a + 2):.2f}" for a in ages]]],
         ),
         "",
         "Noise (per-axis bound E = noise_bound_sigmas sigma, "
@@ -212,12 +214,13 @@ def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
         fs = dataclasses.replace(f, position_noise_m=float(s), delay_steps=0)
         m, st = fs.controller_view(model, scenario.mpc, dt)
         e = fs.noise_bound_m
+        sender = fs.margin_rule(model, dt).noise(0)
         rows.append(
             [
                 f"{s:g}",
                 f"{e:.2f}",
                 f"{st.protection_radius:.2f}",
-                f"{e * math.sqrt(3.0):.2f}",
+                f"{sender:.2f}",
                 f"{m.dlambda_max:.2f}",
                 f"[{m.lambda_min:.2f}, {m.lambda_max:.2f}]",
                 f"{math.degrees(m.dpsi_max):g} / {m.dv_max:g}",
@@ -230,7 +233,7 @@ def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
                     "noise sigma (m)",
                     "E (m)",
                     "planned R^p (m)",
-                    "sender noise margin, n = 1 (m)",
+                    "sender noise margin, a = 0 (m)",
                     "dlambda_max' (m/s^2)",
                     "lambda bounds' (m/s)",
                     "dpsi_max (deg/s) / dv_max (m/s^2), unchanged",
