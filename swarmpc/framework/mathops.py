@@ -168,8 +168,9 @@ def specialise(
     Returns
     -------
     callable
-        For ``"numba"`` a compiled dispatcher (compiled lazily on first call), otherwise a
-        Python function. Results are cached per (func, backend, extra).
+        For ``"numba"`` a compiled dispatcher (compiled lazily on first call, or loaded from
+        the disk cache of :mod:`swarmpc.framework.compile_cache`), otherwise a Python
+        function. Results are cached per (func, backend, extra) in the process.
     """
     extra = extra or {}
     key = (func, backend, tuple(sorted((k, id(v)) for k, v in extra.items())))
@@ -185,8 +186,13 @@ def specialise(
         from swarmpc.framework.lazy import require
 
         numba = require("numba")
+        from swarmpc.framework import compile_cache
+
         opts = {"error_model": "numpy", "cache": False}
         opts.update(njit_options)
+        ident, content = compile_cache.specialisation_hashes(func, backend, extra, opts)
         new = numba.njit(**opts)(new)
+        # each specialisation has its own entry on disk (swarmpc.framework.compile_cache)
+        compile_cache.attach(new, ident, content)
     _CACHE[key] = new
     return new

@@ -48,15 +48,22 @@ def _model_globals(model_cls: type[MotionModel], backend: str) -> dict[str, Any]
 
 def _numba_dispatch(sdfs: Sequence[Any]) -> Any:
     """Compile ``sdf_dispatch(kind, px, py, pz, prm)`` over a table of numba sdf functions."""
-    import numba
+    from swarmpc.framework import compile_cache
 
     lines = ["def sdf_dispatch(kind, px, py, pz, prm):"]
     for i in range(len(sdfs)):
         lines.append(f"    if kind == {i}:\n        return _f{i}(px, py, pz, prm)")
     lines.append("    return 1.0e30")
+    source = "\n".join(lines)
     ns: dict[str, Any] = {f"_f{i}": f for i, f in enumerate(sdfs)}
-    exec(compile("\n".join(lines), "<swarmpc sdf_dispatch>", "exec"), ns)  # noqa: S102
-    return numba.njit(error_model="numpy")(ns["sdf_dispatch"])
+    exec(compile(source, "<swarmpc sdf_dispatch>", "exec"), ns)  # noqa: S102
+    prints = [compile_cache.fingerprint(f) for f in sdfs]
+    return compile_cache.cached_njit(
+        ns["sdf_dispatch"],
+        "sdf_dispatch:" + ",".join(i for i, _ in prints),
+        source + "".join(c for _, c in prints),
+        error_model="numpy",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -388,6 +395,48 @@ class MPCProblem:
             parts.append(np.repeat(np.arange(d + 1, ns + 1), 6))
             self._row_steps = np.concatenate(parts).astype(np.int64)
         return self._row_steps
+
+    #: row groups of :meth:`row_groups`, in the order :meth:`hazard_key` ranks them
+    ROW_GROUPS = ("obstacle", "separation", "model")
+
+    def row_groups(self) -> np.ndarray:
+        """The group of each constraint row, shape (n_rows,) (int, index into
+        :attr:`ROW_GROUPS`): 0 obstacle clearance and workspace rows (a fixed world),
+        1 separation rows (neighbour plans, possibly stale), 2 eq. 5 model rows."""
+        if getattr(self, "_row_groups", None) is None or len(self._row_groups) != self.n_rows:
+            ns, d = self.safety_horizon, self.model.position_delay_steps
+            free = max(ns - d, 0)
+            n_model = ns * self.model.n_constraint_rows
+            n_clear = len(self.clearance_kinds) * max(self.substeps, 1) * free
+            n_sep = len(self.nbp) * free
+            self._row_groups = np.concatenate(
+                [
+                    np.full(n_model, 2),
+                    np.zeros(n_clear, dtype=np.int64),
+                    np.ones(n_sep, dtype=np.int64),
+                    np.zeros(self.n_rows - n_model - n_clear - n_sep, dtype=np.int64),
+                ]
+            ).astype(np.int64)
+        return self._row_groups
+
+    def hazard_key(self, ev: Evaluation) -> tuple[float, ...]:
+        """Order of plans that break hard rows (smaller is safer; docs/safety.md, "Which
+        plan when none is certified").
+
+        Per group of :attr:`ROW_GROUPS` in turn (obstacles and workspace first, then
+        separation, then the model rows): the first violated step, later is safer (more
+        samples left to re-plan before it), then that group's summed violation. A plan whose
+        obstacle rows hold thus always ranks before one that enters an obstacle's required
+        clearance, whatever their separation rows do.
+        """
+        bad = ev.rows > self.feasibility_tolerance
+        steps, groups = self.row_steps(), self.row_groups()
+        key: list[float] = []
+        for g in range(len(self.ROW_GROUPS)):
+            sel = bad & (groups == g)
+            first = int(steps[sel].min()) if np.any(sel) else self.safety_horizon + 1
+            key += [-float(first), float(np.sum(ev.rows[sel]))]
+        return tuple(key)
 
     def time_to_violation(self, ev: Evaluation) -> int:
         """First prediction step at which a row of ``ev`` is violated (beyond the feasibility

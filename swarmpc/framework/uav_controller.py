@@ -27,10 +27,12 @@ None when the solver's own answer is applied; the status in :attr:`UAVRecord.sta
 2. The resulting full plan when it is finite and feasible (fallback: the solver fallback that
    produced it, if any).
 3. Else the warm start (shifted plan) when it is feasible: ``"shifted_plan"``.
-4. Else the plan of least violation among the solver's finite answer (``"least_violation"``),
-   the shifted plan (``"shifted_plan"``), the hold-the-state plan (``"hold"``) and the
-   braking / level-off plan (``"brake"``: slowest admissible speed, current yaw, the altitude
-   command that brings the vertical speed closest to zero); ties go to the earlier one.
+4. Else the safest plan by :meth:`MPCProblem.hazard_key` (obstacle and workspace rows first,
+   then separation, then model rows; per group the later first violation, then the smaller
+   violation) among the solver's finite answer (``"least_violation"``), the shifted plan
+   (``"shifted_plan"``), the hold-the-state plan (``"hold"``) and the braking / level-off
+   plan (``"brake"``: slowest admissible speed, current yaw, the altitude command that brings
+   the vertical speed closest to zero); ties go to the earlier one.
 5. The applied control is the first row of the plan clipped into the admissible box of eq. 5
    at x(k) (rate limits and the next state's bounds), so it is always finite and within
    Table 5. A NaN never reaches the control, the plan or the broadcast trajectory.
@@ -106,8 +108,8 @@ class UAVRecord:
         The safety layer's verdict (docs/safety.md): None when the plan of the fallback
         chain holds every hard row over the safety horizon (certified); ``"manoeuvre:<name>"``
         when it did not and the certified manoeuvre ``<name>`` of the library replaced it;
-        ``"uncertified"`` when no candidate holds every row (the least violation is applied
-        and a warning logged).
+        ``"uncertified"`` when no candidate holds every row (the safest by
+        :meth:`MPCProblem.hazard_key` is applied and a warning logged).
     """
 
     control: np.ndarray
@@ -692,16 +694,17 @@ class UAVController:
         least-violating candidate (``repair``; verdict ``"manoeuvre:repair"`` when its answer
         holds every row; the solver is ``mpc.safety_repair_solver``, APCMPIO by default: a
         population search that minimises the violation when nothing is feasible). Otherwise
-        the candidate (or ``plan``) whose first violated row lies
-        furthest ahead is applied (ties: the least violation), and the verdict is
-        ``"uncertified"``.
+        the candidate (or ``plan``) that ranks first by :meth:`MPCProblem.hazard_key` is
+        applied (obstacle and workspace rows first, then separation, then the model rows; per
+        group the first violation furthest ahead, then the least violation), and the verdict
+        is ``"uncertified"``.
         """
         best: tuple[np.ndarray, Evaluation, str] | None = None
 
         def worse(a: Evaluation, b: Evaluation) -> bool:
-            # later first violation first (more time for the next steps), then less violation
-            ta, tb = problem.time_to_violation(a), problem.time_to_violation(b)
-            return ta < tb or (ta == tb and a.violation > b.violation)
+            # obstacles first, then separation, then model rows; per group the later first
+            # violation (more samples to re-plan), then the smaller violation
+            return problem.hazard_key(a) > problem.hazard_key(b)
 
         least = (plan, ev, "uncertified")
         for name, U in self.manoeuvres(problem, k):
@@ -870,7 +873,7 @@ class UAVController:
         best = None
         for U, e, name in cands:
             e = e if e is not None else problem.evaluate(U)
-            if best is None or e.violation < best[1].violation:
+            if best is None or problem.hazard_key(e) < problem.hazard_key(best[1]):
                 best = (U, e, name)
         U, e, name = best  # type: ignore[misc]
         if name in (None, "first_feasible"):

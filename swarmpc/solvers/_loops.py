@@ -1,8 +1,11 @@
 """Compiled search loops of the population solvers (numba, nopython, nogil).
 
 Written as plain Python over numpy so that they also run uncompiled (slowly) for debugging;
-:func:`swarmpc.solvers.population.jit` compiles them on first use. ``mev(z, pa)`` is the
-problem's member evaluator (cost, violation); ``pa`` its argument tuple. Random numbers come
+:func:`swarmpc.solvers.population.compiled_loops` compiles them per problem kernel, with the
+global ``member_eval(z, pa)`` bound to that kernel's member evaluator (cost, violation;
+:func:`swarmpc.framework.kernel.member_eval`); ``pa`` is its argument tuple. Binding it as a
+global rather than passing it lets the compiled loop be kept on disk
+(:mod:`swarmpc.framework.compile_cache`). Random numbers come
 from numba's per-thread generator, seeded at the start of every solve (deterministic).
 """
 
@@ -11,6 +14,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+
+def member_eval(z, pa):  # pragma: no cover - re-bound by compiled_loops
+    """Placeholder re-bound to the problem kernel's member evaluator."""
+    raise NotImplementedError("bound by swarmpc.solvers.population.compiled_loops")
 
 
 def _better(c1, v1, c2, v2, tol):
@@ -56,12 +64,12 @@ def _roulette(weights, k, out):
         w[pick] = 0.0
 
 
-def _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc):
+def _evaluate(pa, X, i, C, Vi, F, penalty, tol, ff, best, inc):
     """Evaluate member i; update the first feasible record and the incumbent (Deb's rules).
 
     ``inc`` = [best cost, best violation, first feasible recorded (0/1), nfev], in place.
     """
-    c, v = mev(X[i], pa)
+    c, v = member_eval(X[i], pa)
     inc[3] += 1.0
     C[i] = c
     Vi[i] = v
@@ -85,7 +93,6 @@ def _sort_by(F, X, V, C, Vi, n):
 
 
 def pio_family_loop(
-    mev,
     pa,
     pop0,
     seed,
@@ -130,7 +137,7 @@ def pio_family_loop(
     ff = np.zeros(m)
     inc = np.array([np.inf, np.inf, 0.0, 0.0])  # best cost, best violation, has ff, nfev
     for i in range(n):
-        _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
+        _evaluate(pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
     hist = np.zeros(it1 + it2 + 1)
     hist[0] = inc[0] + penalty * inc[1]
     nit = 0
@@ -165,7 +172,7 @@ def pio_family_loop(
                 if mutate[i]:
                     x += _cauchy(p)  # eq. 29
                 X[i, d] = _clip01(x)
-            _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
+            _evaluate(pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
         hist[t] = inc[0] + penalty * inc[1]
     # --- phase 2: landmark operator --------------------------------------------------
     cur = n
@@ -203,7 +210,7 @@ def pio_family_loop(
                     if mutate[i]:
                         step += _cauchy(p)
                     X[j, d] = _clip01(X[i, d] + kap * step)
-                _evaluate(mev, pa, X, j, C, Vi, F, penalty, tol, ff, best, inc)
+                _evaluate(pa, X, j, C, Vi, F, penalty, tol, ff, best, inc)
             _sort_by(F, X, V, C, Vi, 2 * half)
             cur = half
         else:
@@ -215,12 +222,12 @@ def pio_family_loop(
                     if mutate[i]:
                         step += _cauchy(p)
                     X[i, d] = _clip01(X[i, d] + kap * step)  # eq. 2
-                _evaluate(mev, pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
+                _evaluate(pa, X, i, C, Vi, F, penalty, tol, ff, best, inc)
         hist[it1 + t] = inc[0] + penalty * inc[1]
     return best, inc[0], inc[1], ff, inc[2] > 0.5, int(inc[3]), nit
 
 
-def pso_loop(mev, pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):
+def pso_loop(pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):
     """Global-best PSO (ref. 56 as configured by Table 8) in [0, 1]^M with Deb's rules."""
     np.random.seed(seed)
     n, m = pop0.shape
@@ -236,7 +243,7 @@ def pso_loop(mev, pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):
     has_ff = False
     nfev = 0
     for i in range(n):
-        c, v = mev(X[i], pa)
+        c, v = member_eval(X[i], pa)
         nfev += 1
         PC[i] = c
         PV[i] = v
@@ -263,7 +270,7 @@ def pso_loop(mev, pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):
                     vel = -vmax
                 V[i, d] = vel
                 X[i, d] = _clip01(X[i, d] + vel)
-            c, v = mev(X[i], pa)
+            c, v = member_eval(X[i], pa)
             nfev += 1
             if _better(c, v, PC[i], PV[i], tol):
                 PC[i] = c

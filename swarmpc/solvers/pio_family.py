@@ -108,10 +108,9 @@ class PIOFamily(PopulationSolver):
                 raise ConfigurationError(f"must be a finite number >= 0, got {v!r}", path + f)
 
     def _search(self, problem: Any, pop0: np.ndarray, seed: int) -> tuple:
-        loop = compiled_loops()["pio_family_loop"]
+        loop = compiled_loops(problem.kernels.member_eval)["pio_family_loop"]
         mode = {"none": 0, "stagnation": 1, "adaptive": 2}[self.mutation]
         best, _bc, _bv, ff, has_ff, nfev, nit = loop(
-            problem.kernels.member_eval,
             problem.numba_args(),
             pop0,
             seed,

@@ -25,28 +25,34 @@ import numpy as np
 
 from swarmpc.framework.protocols import Solver, SolveResult
 
-_COMPILED: dict[str, Any] = {}
+_COMPILED: dict[int, dict[str, Any]] = {}
 _LOCK = threading.Lock()
 
 
-def compiled_loops() -> dict[str, Any]:
-    """The numba-compiled search loops of :mod:`swarmpc.solvers._loops` (compiled once)."""
+def compiled_loops(member_eval: Any) -> dict[str, Any]:
+    """The numba-compiled search loops of :mod:`swarmpc.solvers._loops` for one problem
+    kernel (``member_eval``: :attr:`swarmpc.framework.problem.CompiledKernels.member_eval`),
+    compiled once per process or loaded from the disk cache."""
     with _LOCK:
-        return _compiled_loops()
+        key = id(member_eval)
+        if key not in _COMPILED:
+            _COMPILED[key] = _compiled_loops(member_eval)
+        return _COMPILED[key]
 
 
-def _compiled_loops() -> dict[str, Any]:
-    if not _COMPILED:
-        from swarmpc.framework.mathops import specialise
-        from swarmpc.solvers import _loops as L
+def _compiled_loops(member_eval: Any) -> dict[str, Any]:
+    from swarmpc.framework.mathops import specialise
+    from swarmpc.solvers import _loops as L
 
-        helpers = {}
-        for name in ("_better", "_cauchy", "_clip01", "_roulette", "_sort_by"):
-            helpers[name] = specialise(getattr(L, name), "numba", nogil=True)
-        helpers["_evaluate"] = specialise(L._evaluate, "numba", dict(helpers), nogil=True)
-        for name in ("pio_family_loop", "pso_loop"):
-            _COMPILED[name] = specialise(getattr(L, name), "numba", helpers, nogil=True)
-    return _COMPILED
+    helpers = {}
+    for name in ("_better", "_cauchy", "_clip01", "_roulette", "_sort_by"):
+        helpers[name] = specialise(getattr(L, name), "numba", nogil=True)
+    helpers["member_eval"] = member_eval
+    helpers["_evaluate"] = specialise(L._evaluate, "numba", dict(helpers), nogil=True)
+    return {
+        name: specialise(getattr(L, name), "numba", helpers, nogil=True)
+        for name in ("pio_family_loop", "pso_loop")
+    }
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -52,9 +52,8 @@ class PSO(PopulationSolver):
                 )
 
     def _search(self, problem: Any, pop0: np.ndarray, seed: int) -> tuple:
-        loop = compiled_loops()["pso_loop"]
+        loop = compiled_loops(problem.kernels.member_eval)["pso_loop"]
         best, _bc, _bv, ff, has_ff, nfev, nit = loop(
-            problem.kernels.member_eval,
             problem.numba_args(),
             pop0,
             seed,
