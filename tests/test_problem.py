@@ -39,6 +39,7 @@ def make_problem(
     horizon=6,
     safety_horizon=None,
     substeps=4,
+    required=2.0,
 ):
     x0 = np.array([0.0, 0.0, 10.0, np.radians(90) + rng.normal(0, 0.2), 12.0, rng.normal()])
     ref = np.column_stack(
@@ -61,7 +62,7 @@ def make_problem(
     if clear:
         kw["clearance_kinds"] = [KINDS.index(type(o)) for o in OBS]
         kw["clearance_params"] = np.array([o.parameter_row() for o in OBS])
-        kw["clearance_flags"] = np.array([[1.0, 2.0, float(o.convex)] for o in OBS])
+        kw["clearance_flags"] = np.array([[1.0, required, float(o.convex)] for o in OBS])
     if moving:  # obstacles with a constant velocity: displacement at k and per step
         kw["xy_drift"] = rng.normal(0, 2, (2, 2))
         kw["z_drift"] = rng.normal(0, 1, 2)
@@ -102,6 +103,8 @@ CASES = {
     "moving_obstacles": {"xy": True, "z": True, "clear": True, "moving": True},
     "safety_horizon": {"nb": True, "clear": True, "moving": True, "safety_horizon": 9},
     "sample_rows": {"clear": True, "substeps": 0},
+    # steps near the obstacles (sub-step bounds) and far from them (the whole-step bound)
+    "clearance_near_and_far": {"clear": True, "moving": True, "required": 45.0},
 }
 
 
@@ -205,28 +208,41 @@ def test_padded_problem_is_the_same_problem():
 def test_moving_obstacle_rows_are_the_static_sdf_at_the_displaced_point():
     """Clearance rows along step s -> s+1 = required - the certified lower bound of verify
     (verify._interval_bounds) of the sdf along the segment in the obstacle's frame, the
-    obstacle displaced by d_k + s d (constant velocity), over the safety horizon."""
+    obstacle displaced by d_k + s d (constant velocity), over the safety horizon; where the
+    whole step's bound clears the requirement by the slack, that bound (and the sub-step
+    bounds are never below it)."""
+    from swarmpc.framework.kernel import COARSE_SLACK_M
     from swarmpc.framework.verify import _interval_bounds
 
-    rng = np.random.default_rng(11)
-    p = make_problem(rng, clear=True, moving=True, safety_horizon=8)
-    assert p.safety_horizon == 8 and p.substeps == 4
-    U = p.decode(rng.uniform(size=p.n_free))
-    ev = p.evaluate(U)
-    pos = ev.trajectory[:, [0, 1, 4]]
-    first = p.safety_horizon * MODEL.n_constraint_rows
-    M = p.substeps
-    grid = np.linspace(0.0, 1.0, M + 1)
-    steps = np.arange(MODEL.position_delay_steps, p.safety_horizon)
-    per_obstacle = len(steps) * M
-    for j, o in enumerate(OBS):
-        m = p.clearance_motion[j]
-        rel = pos - (m[:3] + np.arange(len(pos))[:, None] * m[3:])
-        expect = []
-        for s in steps:
-            a, b = rel[s], rel[s + 1]
-            f = o.signed_distance(a + grid[:, None] * (b - a))
-            low = _interval_bounds(grid, f, float(np.linalg.norm(b - a)), o.convex)
-            expect.extend(p.clearance_flags[j, 1] - low)
-        got = ev.rows[first + j * per_obstacle : first + (j + 1) * per_obstacle]
-        np.testing.assert_allclose(got, expect, atol=1e-9)
+    n_coarse = n_steps = 0
+    for required in (2.0, 45.0):  # far from every obstacle; near some of them
+        rng = np.random.default_rng(11)
+        p = make_problem(rng, clear=True, moving=True, safety_horizon=8, required=required)
+        assert p.safety_horizon == 8 and p.substeps == 4
+        U = p.decode(rng.uniform(size=p.n_free))
+        ev = p.evaluate(U)
+        pos = ev.trajectory[:, [0, 1, 4]]
+        first = p.safety_horizon * MODEL.n_constraint_rows
+        M = p.substeps
+        grid = np.linspace(0.0, 1.0, M + 1)
+        steps = np.arange(MODEL.position_delay_steps, p.safety_horizon)
+        per_obstacle = len(steps) * M
+        for j, o in enumerate(OBS):
+            m = p.clearance_motion[j]
+            rel = pos - (m[:3] + np.arange(len(pos))[:, None] * m[3:])
+            expect = []
+            for s in steps:
+                a, b = rel[s], rel[s + 1]
+                f = o.signed_distance(a + grid[:, None] * (b - a))
+                seg = float(np.linalg.norm(b - a))
+                low = _interval_bounds(grid, f, seg, o.convex)
+                coarse = 0.5 * (f[0] + f[-1] - seg)
+                n_steps += 1
+                if coarse >= required + COARSE_SLACK_M:
+                    assert np.all(low >= coarse - 1e-9)
+                    low = np.full(M, coarse)
+                    n_coarse += 1
+                expect.extend(required - low)
+            got = ev.rows[first + j * per_obstacle : first + (j + 1) * per_obstacle]
+            np.testing.assert_allclose(got, expect, atol=1e-9)
+    assert 0 < n_coarse < n_steps  # both kinds of step were checked

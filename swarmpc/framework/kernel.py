@@ -46,7 +46,13 @@ Array layouts (n_* are row counts; everything SI, angles in rad):
 from __future__ import annotations
 
 from swarmpc.framework.geometry import NORM_EPS2
-from swarmpc.framework.mathops import fabs, floor, fmax, fmin, pi, select, sqrt
+from swarmpc.framework.mathops import fabs, floor, fmax, fmin, lazy_branches, pi, select, sqrt
+
+#: slack (m) beyond the required clearance above which a step's whole-segment Lipschitz bound
+#: (f_0 + f_M - |segment|) / 2 stands for its M sub-step rows (problem_kernel): a row that uses
+#: it holds with at least this slack, so a gradient solver never meets the switch on an
+#: active row
+COARSE_SLACK_M = 0.5
 
 # --- re-bound per model / obstacle-kind table (placeholders for the numpy backend) --------
 NX = 6
@@ -222,19 +228,34 @@ def problem_kernel(
                 fw[1] = sdf_dispatch(kinds[j], bx, by, bz, oc[j, :])
                 g[r] = select(on, ocm[j, 1] - fw[1], -1.0)
                 r += 1
-            h = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2) / (M if M > 0 else 1)
-            for m in range(1, M + 1):
-                t = m / M
-                fw[m] = sdf_dispatch(kinds[j], ax + t * dx, ay + t * dy, az + t * dz, oc[j, :])
-            for m in range(M):
-                lip = 0.5 * (fw[m] + fw[m + 1] - h)
-                low = lip
-                if m >= 1:
-                    low = fmax(low, fw[m] + fmin(0.0, fw[m] - fw[m - 1]))
-                if m + 2 <= M:
-                    low = fmax(low, fw[m + 1] + fmin(0.0, fw[m + 1] - fw[m + 2]))
-                g[r] = select(on, ocm[j, 1] - select(convex, low, lip), -1.0)
-                r += 1
+            hs = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
+            h = hs / (M if M > 0 else 1)
+            if M > 0:
+                fw[M] = sdf_dispatch(kinds[j], bx, by, bz, oc[j, :])
+            # the whole step's Lipschitz bound; where it clears the requirement by
+            # COARSE_SLACK_M it is the row of every sub-step (never above the sub-step bounds,
+            # so never less safe than verify's), and the compiled path skips the sub-steps
+            coarse = 0.5 * (fw[0] + fw[M] - hs)
+            far = coarse >= ocm[j, 1] + COARSE_SLACK_M
+            if lazy_branches and far:
+                for _m in range(M):
+                    g[r] = select(on, ocm[j, 1] - coarse, -1.0)
+                    r += 1
+            else:
+                for m in range(1, M):
+                    t = m / M
+                    fw[m] = sdf_dispatch(kinds[j], ax + t * dx, ay + t * dy, az + t * dz, oc[j, :])
+                for m in range(M):
+                    lip = 0.5 * (fw[m] + fw[m + 1] - h)
+                    low = lip
+                    if m >= 1:
+                        low = fmax(low, fw[m] + fmin(0.0, fw[m] - fw[m - 1]))
+                    if m + 2 <= M:
+                        low = fmax(low, fw[m + 1] + fmin(0.0, fw[m + 1] - fw[m + 2]))
+                    g[r] = select(
+                        on, ocm[j, 1] - select(far, coarse, select(convex, low, lip)), -1.0
+                    )
+                    r += 1
             fw[0] = fw[M]  # (M = 0: fw[0] is not read)
             ax = bx
             ay = by

@@ -15,6 +15,10 @@ plain scalar code over the names defined here (``sqrt``, ``sin``, ``fmax``, ``se
 
 Rules for code written over this vocabulary: no Python ``if`` on a value that may be symbolic
 (use :func:`select`), indexing ``a[i]`` / ``a[i, j]`` only, loops over Python or numba ints.
+The one exception is a branch guarded by :data:`lazy_branches` (``if lazy_branches and c:``),
+True only for numba: it may skip work whose result the other branch would discard through a
+:func:`select` on the same ``c`` (so every backend computes the same values, the compiled one
+faster).
 Calling such a function directly (without :func:`specialise`) uses the numpy backend.
 """
 
@@ -28,6 +32,9 @@ from typing import Any
 import numpy as np
 
 pi = math.pi
+
+#: True only in the numba backend, where a Python ``if`` on a value is allowed (see above)
+lazy_branches = False
 
 
 def sqrt(x):
@@ -75,7 +82,18 @@ def select(cond, a, b):
     return np.where(cond, a, b)
 
 
-_NAMES = ("sqrt", "sin", "cos", "atan2", "fabs", "fmax", "fmin", "floor", "select")
+_NAMES = (
+    "sqrt",
+    "sin",
+    "cos",
+    "atan2",
+    "fabs",
+    "fmax",
+    "fmin",
+    "floor",
+    "select",
+    "lazy_branches",
+)
 
 
 def _numpy_namespace() -> dict[str, Any]:
@@ -109,6 +127,7 @@ def _numba_namespace() -> dict[str, Any]:
         "fmin": _fmin,
         "floor": math.floor,
         "select": _select,
+        "lazy_branches": True,
     }
 
 
@@ -126,6 +145,7 @@ def _casadi_namespace() -> dict[str, Any]:
         "fmin": ca.fmin,
         "floor": ca.floor,
         "select": lambda c, a, b: ca.if_else(c, a, b),
+        "lazy_branches": False,
     }
 
 
