@@ -1,5 +1,10 @@
 """Closed-loop benchmark: the paper mission's wall time, and per-step cost against swarm size.
 
+0. ``startup``: fresh processes (``--startup-runs`` of each), each importing swarmpc and
+   flying the first step of the paper scenario, with an empty disk cache of compiled kernels
+   (``cold``: every kernel compiled) and with the cache that the cold process filled
+   (``warm``: loaded; :mod:`swarmpc.framework.compile_cache`): wall time of the process up
+   to its first control, median and spread, and their ratio.
 1. ``paper``: the shipped paper scenario (6 UAVs, 100 s, 200 steps) with ``--solver``
    (default ``apcmpio``, Table 8 budget), after a warm-up run that pays the one-time costs
    (numba compilation, solver construction), reported apart as ``one_time_s``.
@@ -10,8 +15,10 @@
 Usage::
 
     python benchmarks/closed_loop.py [--json FILE] [--sizes 6,12,25] [--steps 6] [--plot PNG]
+        [--startup-runs 3] [--skip-startup] [--skip-paper]
 
-``--json FILE`` writes ``{"paper": {"solver", "sim_s", "wall_s", "realtime_factor",
+``--json FILE`` writes ``{"startup": {"cold_s": [...], "warm_s": [...], "cold_median_s",
+"warm_median_s", "ratio"}, "paper": {"solver", "sim_s", "wall_s", "realtime_factor",
 "one_time_s", "solve_time_median_ms"}, "scaling": [{"n_uav", "step_wall_median_s",
 "step_wall_p90_s", "per_uav_ms"}, ...]}``.
 """
@@ -20,10 +27,55 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
+
+_FIRST_STEP = """
+import time
+t0 = time.perf_counter()
+from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.simulator import simulate
+simulate(load_scenario(None, overrides=["scenario.duration_s=0.5"]), solver_name={solver!r})
+print(time.perf_counter() - t0)
+"""
+
+
+def _first_step(solver: str, cache: str) -> float:
+    """Wall time (s) of a fresh process: interpreter start, imports, the first paper step."""
+    env = dict(os.environ, SWARMPC_CACHE_DIR=cache)
+    env.pop("SWARMPC_CACHE", None)
+    t0 = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-c", _FIRST_STEP.format(solver=solver)],
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return time.perf_counter() - t0
+
+
+def _startup(solver: str, runs: int) -> dict:
+    cold: list[float] = []
+    warm: list[float] = []
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory(prefix="swarmpc-cache-") as cache:
+            cold.append(_first_step(solver, cache))
+            warm.append(_first_step(solver, cache))
+    cm, wm = float(np.median(cold)), float(np.median(warm))
+    return {
+        "solver": solver,
+        "cold_s": cold,
+        "warm_s": warm,
+        "cold_median_s": cm,
+        "warm_median_s": wm,
+        "ratio": cm / wm,
+    }
 
 
 def _paper(solver: str) -> dict:
@@ -84,8 +136,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--plot", default=None, help="write the per-UAV cost plot (PNG) here")
     ap.add_argument("--skip-paper", action="store_true")
+    ap.add_argument("--skip-startup", action="store_true")
+    ap.add_argument("--startup-runs", type=int, default=3, help="cold / warm process pairs")
     args = ap.parse_args(argv)
     out: dict = {}
+    if not args.skip_startup:
+        out["startup"] = _startup(args.solver, max(args.startup_runs, 1))
+        s = out["startup"]
+        print(
+            f"start-up to the first control ({s['solver']}, fresh process): cold cache "
+            f"median {s['cold_median_s']:.1f} s (min {min(s['cold_s']):.1f}, max "
+            f"{max(s['cold_s']):.1f}), warm cache median {s['warm_median_s']:.2f} s (min "
+            f"{min(s['warm_s']):.2f}, max {max(s['warm_s']):.2f}); ratio {s['ratio']:.0f}x"
+        )
+        sys.stdout.flush()
     if not args.skip_paper:
         out["paper"] = _paper(args.solver)
         p = out["paper"]
