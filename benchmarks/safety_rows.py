@@ -1,0 +1,84 @@
+"""What the safety rows cost: APCMPIO solve time per subproblem with and without them.
+
+The paper scenario's first ``--duration`` seconds are flown once per variant (the defaults;
+one sub-step per step; no safety horizon; the paper's sample-only rows on N_p), every
+subproblem the controllers build is recorded, and every ``--every``-th is solved again with
+APCMPIO (the Table 8 budget), timed one by one in this process after a warm-up solve. Prints
+the median and p95 per variant, the median row count, and the ratio of each median to the
+paper rows' median (measured in the same run).
+
+Usage::
+
+    python benchmarks/safety_rows.py [--duration 12] [--every 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+VARIANTS = (
+    ("defaults (safety horizon 10, 4 sub-steps)", []),
+    ("1 sub-step per step", ["mpc.clearance_substeps=1"]),
+    ("no safety horizon (rows on N_p), 4 sub-steps", ["mpc.safety_horizon=0"]),
+    (
+        "paper rows (samples on N_p only)",
+        ["mpc.safety_horizon=0", "mpc.clearance_substeps=0"],
+    ),
+)
+
+
+def _record(overrides: list[str], duration: float) -> list[tuple]:
+    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.simulator import simulate
+
+    sc = load_scenario(None, overrides=[f"scenario.duration_s={duration:g}", *overrides])
+    problems: list[tuple] = []
+    simulate(sc, problem_hook=lambda p, meta: problems.append((p, meta["warm_start"])))
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=12.0, help="seconds of the paper run")
+    ap.add_argument("--every", type=int, default=3, help="solve every n-th subproblem")
+    args = ap.parse_args(argv)
+    from swarmpc.framework.registry import solvers
+
+    solver = solvers.get("apcmpio")()
+    rng = np.random.default_rng(0)
+    rows = []
+    for label, overrides in VARIANTS:
+        problems = _record(overrides, args.duration)[:: max(args.every, 1)]
+        solver.solve(*problems[0], rng)  # compiled already by the run; one more warm-up
+        times = []
+        for p, warm in problems:
+            t0 = time.perf_counter()
+            solver.solve(p, warm, rng)
+            times.append(time.perf_counter() - t0)
+        ms = 1e3 * np.asarray(times)
+        rows.append(
+            (
+                label,
+                len(ms),
+                np.median(ms),
+                np.percentile(ms, 95),
+                np.median([p.n_rows for p, _ in problems]),
+            )
+        )
+        print(
+            f"{label}: {len(ms)} subproblems, median {rows[-1][2]:.2f} ms, p95 "
+            f"{rows[-1][3]:.2f} ms, median rows {rows[-1][4]:.0f}"
+        )
+        sys.stdout.flush()
+    base = rows[-1][2]
+    for label, _n, med, _p95, _r in rows:
+        print(f"ratio to the paper rows: {label}: {med / base:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
