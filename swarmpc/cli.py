@@ -29,6 +29,7 @@ _COMMANDS = {
     "validate": "swarmpc.commands.validate_cmd:cmd_validate",
     "verify": "swarmpc.commands.verify_cmd:cmd_verify",
     "sweep": "swarmpc.commands.sweep_cmd:cmd_sweep",
+    "cache": "swarmpc.commands.cache_cmd:cmd_cache",
 }
 
 
@@ -127,14 +128,26 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="fly seeded courses with each solver and certify them")
     swsub = sw.add_subparsers(dest="sweep_command", required=True, parser_class=_Parser)
     sa = swsub.add_parser("safety", help="safety sweep over course families, seeds and solvers")
+    # None: not given (the defaults are in swarmpc.commands.sweep_cmd; --courses refuses the
+    # family options when they are given)
     sa.add_argument(
         "--families",
-        default="forest,walls,urban,movers",
-        help="comma-separated: forest, walls, urban, movers, mixed, field",
+        default=None,
+        help="comma-separated: forest, walls, urban, movers, mixed, field "
+        "(default forest,walls,urban,movers)",
     )
-    sa.add_argument("--seeds", type=int, default=10, help="courses per family (>= 1)")
+    sa.add_argument(
+        "--courses",
+        default=None,
+        metavar="PATH[,PATH...]",
+        help="fly these scenario TOML files (a directory: its *.toml) instead of --families",
+    )
+    sa.add_argument("--seeds", type=int, default=None, help="courses per family (>= 1; 10)")
+    sa.add_argument(
+        "--first-seed", type=int, default=None, help="first seed tried per family (>= 0; 0)"
+    )
     sa.add_argument("--solvers", default="apcmpio,ipopt", help="comma-separated solver names")
-    sa.add_argument("--uavs", type=int, default=6, help="UAVs per course (1..200)")
+    sa.add_argument("--uavs", type=int, default=None, help="UAVs per course (1..200; 6)")
     sa.add_argument(
         "--obstacles", type=int, default=None, help="family field: obstacles per field (6)"
     )
@@ -145,6 +158,14 @@ def build_parser() -> argparse.ArgumentParser:
     sa.add_argument("--scheduler", default=None, help="Dask scheduler address, or 'local'")
     sa.add_argument("--out", default="validation/safety", help="report directory")
     sa.add_argument("--quiet", action="store_true", help="no progress output")
+
+    ca = sub.add_parser("cache", help="the disk cache of compiled kernels: info, clear")
+    casub = ca.add_subparsers(dest="cache_command", required=True, parser_class=_Parser)
+    casub.add_parser("info", help="where the cache is and what it holds")
+    cc = casub.add_parser("clear", help="delete this version's compiled kernels")
+    cc.add_argument(
+        "--all-versions", action="store_true", help="also those of other swarmpc versions"
+    )
     return p
 
 

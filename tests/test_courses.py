@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -446,3 +447,19 @@ def test_cli_bad_arguments_exit_2_with_one_line(argv, expected, capsys):
     assert captured.out == ""
     assert captured.err.startswith(f"swarmpc: error: {expected}")
     assert captured.err.count("\n") == 1
+
+
+COURSE_DIR = Path(__file__).resolve().parent.parent / "validation" / "courses"
+
+
+@pytest.mark.parametrize("path", sorted(COURSE_DIR.glob("*.toml")), ids=lambda p: p.stem)
+def test_hand_written_courses_load(path):
+    """Every hand-written course of validation/courses loads (``swarmpc check``)."""
+    from swarmpc.framework.scenario import load_scenario
+
+    sc = load_scenario(str(path))
+    assert sc.duration > 0 and len(sc.uav_names) >= 1
+
+
+def test_there_are_hand_written_courses():
+    assert len(list(COURSE_DIR.glob("*.toml"))) >= 10

@@ -295,3 +295,49 @@ def test_bad_safety_settings_name_the_key(key, value):
 
     with pytest.raises(ConfigurationError, match=f"mpc.{key}"):
         MPCSettings(**{key: value})
+
+
+# --- the no-growth rule on a noisy position ----------------------------------------------------
+
+
+def test_the_no_growth_requirement_never_drops_below_the_noise_floor():
+    """A UAV 0.1 m above a building plans with min(R^p, current clearance) = 0.1 m; with
+    position noise the controllers plan with the floor sqrt(3) E (faults.controller_view), so
+    a measured position cannot walk the requirement into the roof."""
+    from swarmpc.framework.faults import FaultSettings
+
+    roof = 10.0
+    sc = course(
+        [
+            {
+                "kind": "box",
+                "name": "b",
+                "x_m": 0.0,
+                "y_m": 60.0,
+                "half_width_x_m": 30.0,
+                "half_width_y_m": 80.0,
+                "z_max_m": roof,
+            }
+        ],
+        n=1,
+    )
+    x0 = np.array([0.0, 0.0, 12.0, 0.0, roof + 0.1, 0.0])
+    problem, _ = single_uav_problem(sc, x0)
+    assert problem.clearance_flags[0, 1] == pytest.approx(0.1)
+    _model, noisy = FaultSettings(position_noise_m=0.1).controller_view(sc.model, sc.mpc, sc.dt)
+    e3 = math.sqrt(3.0) * 0.4  # E = 4 sigma per axis
+    assert noisy.intrusion_floor == pytest.approx(e3)
+    assert noisy.protection_radius == pytest.approx(sc.mpc.protection_radius + e3)
+    problem, _ = single_uav_problem(sc, x0, noisy)
+    assert problem.clearance_flags[0, 1] == pytest.approx(e3)
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), 2.5, True])
+def test_intrusion_floor_outside_its_range_names_the_key(bad):
+    from swarmpc.framework.errors import ConfigurationError
+    from swarmpc.framework.settings import MPCSettings
+
+    with pytest.raises(ConfigurationError) as exc:
+        MPCSettings(intrusion_floor=bad)
+    assert "mpc.intrusion_floor" in str(exc.value)
+    assert "[0, protection_radius = 2]" in str(exc.value)

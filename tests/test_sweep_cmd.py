@@ -2,8 +2,9 @@
 
 One tiny sweep is flown through the CLI (one family, one seed, one solver, 3 s, 2 UAVs) and
 its three report files are checked against each other and against the run's certificate;
-the summary and the table are checked on hand-made rows; bad options exit with code 2 and
-one line before anything is flown.
+one tiny course file is flown the same way with ``--courses`` (1 s); the summary and the
+table are checked on hand-made rows; bad options (and course files that are missing or do
+not load) exit with code 2 and one line before anything is flown.
 """
 
 from __future__ import annotations
@@ -17,11 +18,68 @@ from swarmpc.cli import main
 from swarmpc.validation import sweeps
 from swarmpc.validation.sweeps import (
     SAFETY_COLUMNS,
+    CourseFile,
     SafetyCase,
     accepted_seeds,
+    course_files,
     safety_table,
     summarise_safety,
 )
+
+#: a hand-written course: 2 UAVs in a line abreast, one tree ahead, 20 s (flown for 1 s)
+TINY_COURSE = """
+# two UAVs and one tree
+[scenario]
+name = "tiny"
+duration_s = 20.0
+dt_s = 0.5
+seed = 7
+
+[leader]
+x_m = 0.0
+y_m = 0.0
+z_m = 10.0
+v_mps = 8.0
+psi_deg = 90.0
+
+[[leader.segments]]
+t_start_s = 0.0
+t_end_s = 20.0
+v_mps = 8.0
+yaw_rate_degps = 0.0
+climb_rate_mps = 0.0
+
+[[uavs]]
+x_m = 0.0
+y_m = 5.0
+z_m = 10.0
+v_mps = 8.0
+psi_deg = 90.0
+
+[[uavs]]
+x_m = 0.0
+y_m = -5.0
+z_m = 10.0
+v_mps = 8.0
+psi_deg = 90.0
+
+[[formation]]
+t_start_s = 0.0
+t_end_s = 20.0
+shape = "line"
+offsets_m = [[-5.0, 0.0, 0.0], [5.0, 0.0, 0.0]]
+
+[[obstacles]]
+kind = "cylinder"
+name = "tree"
+x_m = 80.0
+y_m = 0.0
+radius_m = 3.0
+height_m = 30.0
+
+[workspace]
+z_min_m = 0.0
+"""
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +122,145 @@ def test_tiny_sweep_writes_three_consistent_files(tiny, capsys):
     cert = json.loads((run / "certificate.json").read_text(encoding="utf-8"))
     assert cert["passed"] == certified
     assert (run / "trajectory.csv").is_file() and (run / "summary.json").is_file()
+
+
+@pytest.fixture(scope="module")
+def course_sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("courses")
+    (root / "in").mkdir()
+    (root / "in" / "tiny.toml").write_text(TINY_COURSE, encoding="utf-8")
+    (root / "in" / "README.md").write_text("not a course\n", encoding="utf-8")
+    out = root / "out"
+    argv = ["sweep", "safety", "--courses", str(root / "in"), "--solvers", "apcmpio",
+            "--duration", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    return root, out
+
+
+def test_course_sweep_reports_each_file_under_its_stem(course_sweep, capsys):
+    root, out = course_sweep
+    doc = json.loads((out / "safety.json").read_text(encoding="utf-8"))
+    with (out / "safety.csv").open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    md = (out / "safety.md").read_text(encoding="utf-8")
+    assert tuple(rows[0]) == SAFETY_COLUMNS and len(rows) == 1
+    row = rows[0]
+    # the course's name is its file's stem, its seed the file's [scenario] seed
+    assert (row["family"], row["seed"], row["solver"]) == ("tiny", "7", "apcmpio")
+    assert row["steps"] == "2" and row["error"] == ""
+    certified = row["certified"] == "True"
+    assert list(doc["families"]) == ["tiny"]
+    assert doc["families"]["tiny"]["seeds"] == [7]
+    assert doc["families"]["tiny"]["excluded_seeds"] == []
+    entry = doc["families"]["tiny"]["solvers"]["apcmpio"]
+    assert entry["runs"] == 1 and entry["certified"] == int(certified)
+    assert doc["courses"] == {
+        "tiny": {
+            "path": str(root / "in" / "tiny.toml"),
+            "n_uav": 2,
+            "duration_s": 1.0,
+            "seed": 7,
+        }
+    }
+    assert doc["duration_s"] == 1.0 and "n_uav" not in doc
+    assert doc["command"] == (
+        f"swarmpc sweep safety --courses {root / 'in'} --solvers apcmpio --duration 1 --out {out}"
+    )
+    header, lines = safety_table(doc)
+    assert header[0] == "course"
+    assert [ln[:4] for ln in lines] == [
+        ["tiny", "apcmpio", 1, int(certified)],
+        ["all", "apcmpio", 1, int(certified)],
+    ]
+    assert "| " + " | ".join(header) + " |" in md
+    assert "`runs/<course>/<solver>/seed-<seed>`" in md
+    assert f"- `tiny`: `{root / 'in' / 'tiny.toml'}` (2 UAVs, 1 s, seed 7)" in md
+    assert "refused" not in md
+    # the run directory has the layout of the family sweep, certified the same way
+    run = out / "runs" / "tiny" / "apcmpio" / "seed-7"
+    assert row["directory"] == str(run)
+    cert = json.loads((run / "certificate.json").read_text(encoding="utf-8"))
+    assert cert["passed"] == certified
+    assert (run / "trajectory.csv").is_file() and (run / "summary.json").is_file()
+
+
+def test_course_files_expand_directories_and_keep_each_file_once(tmp_path):
+    (tmp_path / "b.toml").write_text(TINY_COURSE, encoding="utf-8")
+    (tmp_path / "a.toml").write_text(TINY_COURSE, encoding="utf-8")
+    (tmp_path / "notes.txt").write_text("x", encoding="utf-8")
+    other = tmp_path / "more"
+    other.mkdir()
+    (other / "c.toml").write_text(TINY_COURSE, encoding="utf-8")
+    spec = f"{other / 'c.toml'},{tmp_path},{tmp_path / 'a.toml'}"
+    courses = course_files(spec, 2.0)
+    assert [c.family for c in courses] == ["c", "a", "b"]
+    assert courses[1] == CourseFile(str(tmp_path / "a.toml"), 2.0)
+    scenario = courses[0].scenario()
+    assert (scenario.duration, scenario.seed, scenario.n_uav) == (2.0, 7, 2)
+    assert courses[0].scenario(3).seed == 3
+    (other / "a.toml").write_text(TINY_COURSE, encoding="utf-8")
+    with pytest.raises(ValueError, match="two courses named 'a'"):
+        course_files(f"{tmp_path},{other}")
+
+
+@pytest.mark.parametrize(
+    ("files", "argv", "expected"),
+    [
+        ({}, ["--families", "forest"], "--courses: cannot be combined with --families"),
+        ({}, ["--seeds", "2"], "--courses: --seeds does not apply to course files"),
+        ({}, ["--uavs", "3"], "--courses: --uavs does not apply to course files"),
+        ({}, ["--first-seed", "1"], "--courses: --first-seed does not apply to course files"),
+        (
+            {},
+            ["--duration", "3.2"],
+            "--duration: 3.2 s does not fit {dir}/ok.toml: must be a multiple of dt_s=0.5 s",
+        ),  # fmt: skip
+        (
+            {},
+            ["--duration", "30"],
+            "--duration: 30 s does not fit {dir}/ok.toml: "
+            "leader.segments[0].t_end_s: the segments must cover [0, 30] s",
+        ),  # fmt: skip
+        ({"missing": None}, [], "--courses: {dir}/missing.toml: no such file or directory"),
+        (
+            {"bad": "[scenario]\nname = 'bad'\n"},
+            [],
+            "--courses: {dir}/bad.toml: scenario.duration_s: missing required key",
+        ),  # fmt: skip
+        ({"broken": "[scenario\n"}, [], "--courses: {dir}/broken.toml: "),
+        (
+            {"bad": TINY_COURSE.replace("radius_m = 3.0", "radius_m = -3.0")},
+            [],
+            "--courses: {dir}/bad.toml: obstacles[0].radius_m: ",
+        ),  # fmt: skip
+        ({"empty/": None}, [], "--courses: {dir}/empty: no .toml files in this directory"),
+        ({"": None}, [], "--courses: must name at least one TOML file or directory"),
+    ],
+)
+def test_bad_courses_exit_2_with_one_line(files, argv, expected, capsys, tmp_path, monkeypatch):
+    import swarmpc.validation.sweeps as module
+
+    monkeypatch.setattr(module, "safety_task", None)  # nothing may fly
+    (tmp_path / "ok.toml").write_text(TINY_COURSE, encoding="utf-8")
+    names = [str(tmp_path / "ok.toml")]
+    for name, text in files.items():
+        if name.endswith("/"):
+            (tmp_path / name).mkdir()
+            names = [str(tmp_path / name.rstrip("/"))]
+        elif name:
+            if text is not None:
+                (tmp_path / f"{name}.toml").write_text(text, encoding="utf-8")
+            names = [str(tmp_path / f"{name}.toml")]
+        else:
+            names = [","]
+    out = tmp_path / "o"
+    argv = ["sweep", "safety", "--courses", ",".join(names), "--out", str(out), *argv]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith(f"swarmpc: error: {expected.format(dir=tmp_path)}")
+    assert captured.err.count("\n") == 1
+    assert not out.exists()
 
 
 def _row(family, seed, solver, certified=True, check="", **counts):
@@ -170,8 +367,10 @@ def test_module_entry_is_the_cli_with_the_field_family(monkeypatch):
     monkeypatch.setattr("swarmpc.cli.main", lambda argv: seen.append(argv) or 0)
     assert sweeps.main(["safety", "--seeds", "3", "--obstacles", "4"]) == 0
     assert sweeps.main(["safety", "--families", "forest"]) == 0
+    assert sweeps.main(["safety", "--courses=validation/courses"]) == 0
     assert seen == [
         ["sweep", "safety", "--families", "field", "--seeds", "3", "--obstacles", "4"],
         ["sweep", "safety", "--families", "forest"],
+        ["sweep", "safety", "--courses=validation/courses"],
     ]
     assert sweeps.main(["faults"]) == 2

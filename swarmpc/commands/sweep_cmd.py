@@ -10,8 +10,18 @@ closed loop, writes each run as a result directory under ``DIR/runs`` and certif
 the summary table is printed. The runs are tasks on the executor of
 :func:`swarmpc.validation.executors.make_executor` (``--workers``, ``--scheduler``).
 
+``swarmpc sweep safety --courses PATH[,PATH...] --solvers apcmpio,ipopt --workers 2 --out DIR
+[--duration S]`` flies hand-written courses instead: each PATH is a scenario TOML file or a
+directory of them (its ``*.toml``, sorted by name), each file flown with its own UAVs,
+obstacles and ``[scenario] seed`` by every solver and certified the same way; the report's
+rows are keyed by the file's stem (``family`` = the stem, runs in
+``DIR/runs/<stem>/<solver>/seed-<seed>``). ``--families``, ``--seeds``, ``--first-seed``,
+``--uavs`` and ``--obstacles`` do not apply to course files and are refused with it;
+``--duration`` flies the first S seconds of every course.
+
 Errors a user can cause (unknown family or solver, bad numbers, a course kind the loader does
-not know) raise ``ConfigurationError`` / ``PluginError``: exit code 2 and one line.
+not know, a course file that is missing or does not load) raise ``ConfigurationError`` /
+``PluginError``: exit code 2 and one line, before anything is flown.
 """
 
 from __future__ import annotations
@@ -24,6 +34,20 @@ from pathlib import Path
 from typing import Any
 
 from swarmpc.framework.errors import ConfigurationError
+
+#: ``--families`` when neither it nor ``--courses`` is given
+DEFAULT_FAMILIES = "forest,walls,urban,movers"
+#: ``--seeds`` and ``--uavs`` when not given
+DEFAULT_SEEDS = 10
+DEFAULT_UAVS = 6
+#: options of the seeded families that a sweep of course files refuses
+_FAMILY_ONLY = (
+    ("families", "--families"),
+    ("seeds", "--seeds"),
+    ("first_seed", "--first-seed"),
+    ("uavs", "--uavs"),
+    ("obstacles", "--obstacles"),
+)
 
 
 def _families(text: str) -> list[str]:
@@ -49,12 +73,32 @@ def _seeds(value: Any) -> int:
     return value
 
 
+def _first_seed(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigurationError(f"must be an integer >= 0, got {value!r}", "--first-seed")
+    return value
+
+
+def _given(args: argparse.Namespace, name: str) -> Any:
+    return getattr(args, name, None)
+
+
 def command_line(args: argparse.Namespace, out: Path) -> str:
     """The canonical command line of ``args`` (quoted in ``safety.md``)."""
-    parts = ["swarmpc", "sweep", "safety", "--families", args.families]
-    parts += ["--seeds", str(args.seeds), "--solvers", args.solvers, "--uavs", str(args.uavs)]
-    if args.obstacles is not None:
-        parts += ["--obstacles", str(args.obstacles)]
+    parts = ["swarmpc", "sweep", "safety"]
+    if _given(args, "courses") is not None:
+        parts += ["--courses", args.courses, "--solvers", args.solvers]
+    else:
+        families = _given(args, "families")
+        seeds = _given(args, "seeds")
+        uavs = _given(args, "uavs")
+        parts += ["--families", DEFAULT_FAMILIES if families is None else families]
+        parts += ["--seeds", str(DEFAULT_SEEDS if seeds is None else seeds)]
+        if _given(args, "first_seed"):
+            parts += ["--first-seed", str(args.first_seed)]
+        parts += ["--solvers", args.solvers, "--uavs", str(DEFAULT_UAVS if uavs is None else uavs)]
+        if _given(args, "obstacles") is not None:
+            parts += ["--obstacles", str(args.obstacles)]
     if args.duration is not None:
         parts += ["--duration", f"{args.duration:g}"]
     if args.workers is not None:
@@ -90,14 +134,62 @@ def _print_table(doc: dict[str, Any]) -> None:
             print(f"failing ({r[0]}, {r[1]}): {r[-1]}")
 
 
+def _course_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, dict[str, Any]]]:
+    """The :class:`~swarmpc.validation.sweeps.CourseFile` of ``--courses`` and what each
+    holds (:func:`~swarmpc.validation.sweeps.describe_courses`), every file loaded
+    (ConfigurationError naming ``--courses`` otherwise)."""
+    from swarmpc.validation.sweeps import course_files, describe_courses
+
+    if _given(args, "families") is not None:
+        raise ConfigurationError(
+            "cannot be combined with --families: the course files are flown instead of the "
+            "generated families; give one or the other",
+            "--courses",
+        )
+    for name, option in _FAMILY_ONLY:
+        if _given(args, name) is not None:
+            raise ConfigurationError(
+                f"{option} does not apply to course files (each flies its own UAVs, obstacles "
+                "and seed); leave it out",
+                "--courses",
+            )
+    courses = course_files(args.courses, args.duration)
+    return courses, describe_courses(courses)
+
+
+def _family_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, int]]:
+    """The :class:`~swarmpc.validation.sweeps.SafetyCase` of ``--families`` (checked) and
+    the seed options (``n_seeds``, ``first_seed``, ``n_uav``)."""
+    from swarmpc.validation.sweeps import SafetyCase
+
+    families_text = _given(args, "families")
+    families = _families(DEFAULT_FAMILIES if families_text is None else families_text)
+    seeds_given = _given(args, "seeds")
+    n_seeds = _seeds(DEFAULT_SEEDS if seeds_given is None else seeds_given)
+    first_given = _given(args, "first_seed")
+    first_seed = _first_seed(0 if first_given is None else first_given)
+    uavs = _given(args, "uavs")
+    n_uav = DEFAULT_UAVS if uavs is None else uavs
+    obstacles = _given(args, "obstacles")
+    if obstacles is not None and "field" not in families:
+        raise ConfigurationError("applies to the family 'field' only", "--obstacles")
+    cases = [
+        SafetyCase(f, n_uav, args.duration, 6 if obstacles is None else obstacles) for f in families
+    ]
+    for case in cases:
+        case.check()
+    return cases, {"n_seeds": n_seeds, "first_seed": first_seed, "n_uav": n_uav}
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``swarmpc sweep safety``: fly, certify and report (module docstring); exit code 0.
 
     Parameters
     ----------
     args
-        ``sweep_command`` (``"safety"``), ``families``, ``seeds``, ``solvers``, ``uavs``,
-        ``obstacles``, ``duration``, ``workers``, ``scheduler``, ``out``, ``quiet``.
+        ``sweep_command`` (``"safety"``), ``families``, ``courses``, ``seeds``,
+        ``first_seed``, ``solvers``, ``uavs``, ``obstacles``, ``duration``, ``workers``,
+        ``scheduler``, ``out``, ``quiet`` (None: the option was not given).
     """
     from swarmpc.commands.validate_cmd import solver_names
     from swarmpc.validation.executors import (
@@ -108,7 +200,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         make_executor,
     )
     from swarmpc.validation.sweeps import (
-        SafetyCase,
         accepted_seeds,
         prime_workers,
         safety_sweep,
@@ -119,18 +210,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ConfigurationError(
             f"unknown sweep {getattr(args, 'sweep_command', None)!r} (allowed: safety)", "sweep"
         )
-    families = _families(args.families)
-    n_seeds = _seeds(args.seeds)
+    with_courses = _given(args, "courses") is not None
+    if with_courses:
+        cases, courses = _course_cases(args)
+    else:
+        cases, opts = _family_cases(args)
     names = solver_names(args.solvers)
     check_workers(args.workers)
-    if args.obstacles is not None and "field" not in families:
-        raise ConfigurationError("applies to the family 'field' only", "--obstacles")
-    cases = [
-        SafetyCase(f, args.uavs, args.duration, 6 if args.obstacles is None else args.obstacles)
-        for f in families
-    ]
-    for case in cases:
-        case.check()
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -139,16 +225,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     seeds: dict[str, list[int]] = {}
     excluded: dict[str, list[int]] = {}
-    for case in cases:
-        seeds[case.family], excluded[case.family] = accepted_seeds(case, n_seeds)
-        case.scenario(seeds[case.family][0])  # a kind the loader does not know: exit 2 now
+    if with_courses:
+        seeds = {name: [c["seed"]] for name, c in courses.items()}
+        excluded = {name: [] for name in courses}
+        what = f"{len(cases)} course files"
+    else:
+        for case in cases:
+            seeds[case.family], excluded[case.family] = accepted_seeds(
+                case, opts["n_seeds"], opts["first_seed"]
+            )
+            case.scenario(seeds[case.family][0])  # a kind the loader does not know: exit 2 now
+        what = f"{', '.join(c.family for c in cases)} x {opts['n_seeds']} seeds"
     total = sum(len(v) for v in seeds.values()) * len(names)
     where = describe(args.workers, args.scheduler)
-    _say(
-        args.quiet,
-        t0,
-        f"{total} runs: {', '.join(families)} x {n_seeds} seeds x {', '.join(names)} ({where})",
-    )
+    _say(args.quiet, t0, f"{total} runs: {what} x {', '.join(names)} ({where})")
     done = [0]
 
     def tick(row: dict[str, Any]) -> None:
@@ -165,13 +255,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             _say(args.quiet, t0, "compiling the kernels and solvers once before the workers fork")
             prime_workers(cases, seeds, names)
         rows = safety_sweep(cases, seeds, names, out, executor=ex, on_done=tick)
-    meta = {
-        "n_uav": args.uavs,
-        "duration_s": args.duration,
-        "seeds_per_family": n_seeds,
-        "executor": where,
-        "wall_time_s": time.perf_counter() - t0,
-    }
+    if with_courses:
+        meta: dict[str, Any] = {"courses": courses, "duration_s": args.duration}
+    else:
+        meta = {
+            "n_uav": opts["n_uav"],
+            "duration_s": args.duration,
+            "seeds_per_family": opts["n_seeds"],
+        }
+    meta.update(executor=where, wall_time_s=time.perf_counter() - t0)
     doc = write_safety_report(rows, out, command_line(args, out), excluded, meta)
     _print_table(doc)
     print(f"safety report: {out / 'safety.md'} ({meta['wall_time_s']:.0f} s)")

@@ -206,7 +206,10 @@ class FaultSettings:
         E = :attr:`noise_bound_m`): ``model.tightened(E, dt)`` (Table 5 on the true state,
         eq. 3) and the settings with ``protection_radius = R^p + sqrt(3) E`` (the largest
         Euclidean own-position error: obstacles, the workspace and, twice, the separation
-        rows cover the receiver's own error and the offset of a received plan).
+        rows cover the receiver's own error and the offset of a received plan) and
+        ``intrusion_floor = sqrt(3) E`` (an intrusion of the no-growth rule is judged from a
+        measured position: the required clearance never drops below the error bound, so the
+        true clearance stays >= 0).
 
         Parameters
         ----------
@@ -238,7 +241,10 @@ class FaultSettings:
         except ConfigurationError as exc:
             raise ConfigurationError(exc.reason, "faults.position_noise_m") from None
         rp = settings.protection_radius + math.sqrt(3.0) * e
-        return planned, dataclasses.replace(settings, protection_radius=rp)
+        floor = max(settings.intrusion_floor, math.sqrt(3.0) * e)
+        return planned, dataclasses.replace(
+            settings, protection_radius=rp, intrusion_floor=min(floor, rp)
+        )
 
     def margin_rule(self, model: Any, dt: float) -> MarginRule:
         """The :class:`MarginRule` of these faults for ``model`` (the true dynamics)."""

@@ -85,6 +85,13 @@ class MPCSettings:
         exists at time k may not grow; the paper's start above jungle area 1,
         docs/paper_reading.md, Section 4.2, feasibility), or
         ``"strict"``: clearance >= R^p always.
+    intrusion_floor
+        Under ``"no_growth"``, the required clearance is never below this (m):
+        min(R^p, max(current clearance, intrusion_floor)). Default 0 (the rule as stated).
+        With position noise the controllers plan with sqrt(3) E here (E the per-axis noise
+        bound, :mod:`swarmpc.framework.faults`): the "current clearance" is then measured
+        from a noisy position, and a ratchet on noisy measurements would let a UAV riding on
+        a surface creep into it by up to sqrt(3) E per step.
     feasibility_tolerance
         A plan is feasible when the summed positive part of its hard-constraint rows is at
         most this. Shared by every solver.
@@ -147,6 +154,7 @@ class MPCSettings:
     cylinder_weight_min_altitude: float = 1.0
     uav_activation_distance: float | None = None
     intrusion_rule: Literal["no_growth", "strict"] = "no_growth"
+    intrusion_floor: float = 0.0
     feasibility_tolerance: float = 1e-6
     safety_horizon: int = 10
     clearance_substeps: int = 4
@@ -231,6 +239,13 @@ class MPCSettings:
             raise ConfigurationError(
                 f"must be a registered solver name or 'own', got {rs!r}",
                 "mpc.safety_repair_solver",
+            )
+        f = self.intrusion_floor
+        if isinstance(f, bool) or not (math.isfinite(f) and 0 <= f <= self.protection_radius):
+            raise ConfigurationError(
+                f"must be a finite number in [0, protection_radius = "
+                f"{self.protection_radius:g}], got {f!r}",
+                "mpc.intrusion_floor",
             )
         u = self.uav_activation_distance
         if u is not None and not (math.isfinite(u) and u > 0):

@@ -934,7 +934,7 @@ class UAVController:
             closing = self.step_reach + float(np.linalg.norm(o.velocity)) * self.dt
             if sd > (ns + 1) * closing + rp:
                 continue
-            margin = rp if s.intrusion_rule == "strict" else min(rp, sd)
+            margin = rp if s.intrusion_rule == "strict" else min(rp, max(sd, s.intrusion_floor))
             clear_idx.append(j)
             clear_flags.append((1.0, margin, 1.0 if getattr(o, "convex", False) else 0.0))
             motion.append((*o.displacement(t), *(o.velocity * self.dt)))

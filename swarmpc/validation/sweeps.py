@@ -21,6 +21,10 @@ Safety sweep (``swarmpc sweep safety``, ``python -m swarmpc.validation.sweeps sa
     the failing seeds with the first failing check (``safety.json``, ``safety.csv``,
     ``safety.md``).
 
+    ``--courses``: hand-written course files (:class:`CourseFile`, :func:`course_files`)
+    instead of the families, each flown with its own UAVs, obstacles and seed and reported
+    under its file's stem (in place of the family), with the same columns and certificate.
+
 Every run is an independent task on a :class:`concurrent.futures.Executor`.
 """
 
@@ -430,9 +434,137 @@ class SafetyCase:
         return scenario_from_dict(self.table(seed), f"{self.family} course, seed {seed}")
 
 
-def accepted_seeds(case: SafetyCase, n: int) -> tuple[list[int], list[int]]:
-    """The first ``n`` seeds (from 0) whose course the generator builds, and the seeds it
-    refused on the way (excluded and listed in the report).
+@dataclasses.dataclass(frozen=True)
+class CourseFile:
+    """A hand-written course (a scenario TOML file) in a safety sweep (``--courses``).
+
+    It stands where a :class:`SafetyCase` does in :func:`safety_task`, :func:`prime_workers`
+    and :func:`safety_sweep`: its ``family`` is the file's stem (the runs go to
+    ``runs/<stem>/<solver>/seed-<seed>``) and it flies its own UAVs, obstacles and seed.
+
+    Attributes
+    ----------
+    path
+        The TOML file.
+    duration_s
+        Mission length (s) flown; None: the file's ``scenario.duration_s``.
+    """
+
+    path: str
+    duration_s: float | None = None
+
+    @property
+    def family(self) -> str:
+        """The name of the course in the report: the file's stem."""
+        return Path(self.path).stem
+
+    def _load(self, duration: bool) -> Any:
+        from swarmpc.framework.scenario import load_scenario
+
+        overrides = []
+        if duration and self.duration_s is not None:
+            overrides.append(f"scenario.duration_s={float(self.duration_s)!r}")
+        return load_scenario(Path(self.path), overrides)
+
+    def scenario(self, seed: int | None = None) -> Any:
+        """The loaded scenario (``duration_s`` applied); ``seed``, when given and not the
+        file's, replaces ``scenario.seed``.
+
+        Raises
+        ------
+        ConfigurationError
+            Path ``--courses``: the file is missing or does not load (the loader's message,
+            which names the file); path ``--duration``: the file loads but not for
+            ``duration_s`` (its leader segments or formation schedule are shorter, or the
+            length is not a multiple of its ``dt_s``).
+        """
+        from swarmpc.framework.errors import PluginError
+
+        try:
+            s = self._load(duration=True)
+        except (ConfigurationError, PluginError) as exc:
+            try:
+                self._load(duration=False)
+            except (ConfigurationError, PluginError) as base:
+                text = " ".join(str(base).split())
+                if getattr(base, "source", None) is None:
+                    text = f"{self.path}: {text}"
+                raise ConfigurationError(text, "--courses") from None
+            reason = getattr(exc, "reason", None) or str(exc)
+            where = getattr(exc, "path", None)
+            detail = f"{where}: {reason}" if where and where != "scenario.duration_s" else reason
+            raise ConfigurationError(
+                f"{self.duration_s:g} s does not fit {self.path}: {' '.join(detail.split())}",
+                "--duration",
+            ) from None
+        if seed is not None and int(seed) != s.seed:
+            s = dataclasses.replace(s, seed=int(seed))
+        return s
+
+
+def course_files(spec: str, duration_s: float | None = None) -> list[CourseFile]:
+    """The courses of ``--courses``: comma-separated TOML files and directories (a directory
+    gives its ``*.toml`` files, sorted by name, not recursing), in order, each file once.
+
+    Raises
+    ------
+    ConfigurationError
+        Path ``--courses``: nothing named, a path that does not exist, a directory without
+        TOML files, or two files with the same stem (their runs would share a directory).
+    """
+    entries = [s.strip() for s in str(spec).split(",") if s.strip()]
+    if not entries:
+        raise ConfigurationError("must name at least one TOML file or directory", "--courses")
+    files: list[Path] = []
+    for entry in entries:
+        path = Path(entry)
+        if path.is_dir():
+            found = sorted(p for p in path.glob("*.toml") if p.is_file())
+            if not found:
+                raise ConfigurationError(f"{entry}: no .toml files in this directory", "--courses")
+            files += found
+        elif path.is_file():
+            files.append(path)
+        else:
+            raise ConfigurationError(f"{entry}: no such file or directory", "--courses")
+    courses: list[CourseFile] = []
+    seen: dict[Path, None] = {}
+    stems: dict[str, Path] = {}
+    for path in files:
+        key = path.resolve()
+        if key in seen:
+            continue
+        seen[key] = None
+        if path.stem in stems:
+            raise ConfigurationError(
+                f"two courses named {path.stem!r} ({stems[path.stem]} and {path}): the runs "
+                "and the report name a course by its file's stem; rename one",
+                "--courses",
+            )
+        stems[path.stem] = path
+        courses.append(CourseFile(str(path), duration_s))
+    return courses
+
+
+def describe_courses(courses: Sequence[CourseFile]) -> dict[str, dict[str, Any]]:
+    """``path``, ``n_uav``, ``duration_s`` (flown) and ``seed`` of each course, keyed by its
+    name (``safety.json``'s ``courses``); every file is loaded here, so that one that does not
+    load stops the sweep before anything flies (:meth:`CourseFile.scenario`)."""
+    out: dict[str, dict[str, Any]] = {}
+    for c in courses:
+        s = c.scenario()
+        out[c.family] = {
+            "path": c.path,
+            "n_uav": int(s.n_uav),
+            "duration_s": float(s.duration),
+            "seed": int(s.seed),
+        }
+    return out
+
+
+def accepted_seeds(case: SafetyCase, n: int, first: int = 0) -> tuple[list[int], list[int]]:
+    """The first ``n`` seeds (from ``first``) whose course the generator builds, and the seeds
+    it refused on the way (excluded and listed in the report).
 
     Raises
     ------
@@ -441,7 +573,7 @@ def accepted_seeds(case: SafetyCase, n: int) -> tuple[list[int], list[int]]:
     """
     kept: list[int] = []
     refused: list[int] = []
-    seed = 0
+    seed = first
     while len(kept) < n:
         try:
             case.table(seed)
@@ -451,7 +583,8 @@ def accepted_seeds(case: SafetyCase, n: int) -> tuple[list[int], list[int]]:
             if len(refused) > MAX_REFUSED_SHARE * n + 20:
                 raise ConfigurationError(
                     f"the {case.family} generator refused {len(refused)} of the first "
-                    f"{seed + 1} seeds (its obstacles cannot be placed); fewer UAVs may help",
+                    f"{seed + 1 - first} seeds from {first} (its obstacles cannot be placed); "
+                    "fewer UAVs may help",
                     "--seeds",
                 ) from None
         seed += 1
@@ -513,9 +646,10 @@ def _formation_row(summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def safety_task(case: SafetyCase, seed: int, solver: str, out: str) -> dict[str, Any]:
+def safety_task(case: SafetyCase | CourseFile, seed: int, solver: str, out: str) -> dict[str, Any]:
     """One course flown by ``solver``, written to ``out/runs/<family>/<solver>/seed-<seed>``
-    and certified with :func:`swarmpc.framework.verify.verify_result`; the row of the report.
+    and certified with :func:`swarmpc.framework.verify.verify_result`; the row of the report
+    (a :class:`CourseFile`'s family is its file's stem, its seed the file's).
 
     A run that raises is recorded (``error``, not certified, first failed check ``error``)
     so that one failure does not lose the sweep.
@@ -554,7 +688,9 @@ def safety_task(case: SafetyCase, seed: int, solver: str, out: str) -> dict[str,
 
 
 def prime_workers(
-    cases: Sequence[SafetyCase], seeds: dict[str, Sequence[int]], solvers: Sequence[str]
+    cases: Sequence[SafetyCase | CourseFile],
+    seeds: dict[str, Sequence[int]],
+    solvers: Sequence[str],
 ) -> None:
     """Fly the first step of one course per obstacle-kind table with every solver in this
     process, so that workers forked afterwards inherit the compiled kernels and solvers
@@ -576,7 +712,7 @@ def prime_workers(
 
 
 def safety_sweep(
-    cases: Sequence[SafetyCase],
+    cases: Sequence[SafetyCase | CourseFile],
     seeds: dict[str, Sequence[int]],
     solvers: Sequence[str],
     out: str | Path,
@@ -586,8 +722,8 @@ def safety_sweep(
 ) -> list[dict[str, Any]]:
     """Rows of :func:`safety_task` for every (family, seed, solver), in that order.
 
-    ``seeds`` maps a family to its seeds; ``on_done`` is called with each row as it completes
-    (in completion order; the progress of the CLI).
+    ``seeds`` maps a family (a course file's stem) to its seeds; ``on_done`` is called with
+    each row as it completes (in completion order; the progress of the CLI).
     """
     from swarmpc.validation.executors import SerialExecutor
 
@@ -691,9 +827,10 @@ def _failing_cell(failing: Sequence[dict[str, Any]]) -> str:
 
 def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
     """Header and rows of the summary table (one row per family and solver, then one per
-    solver over every family)."""
+    solver over every family; the first column is ``course`` in a sweep of course files,
+    whose ``doc`` has ``courses``)."""
     header = [
-        "family",
+        "course" if doc.get("courses") else "family",
         "solver",
         "runs",
         "certified",
@@ -744,28 +881,49 @@ def write_safety_report(
     _write(out / "safety.csv", csv_text(SAFETY_COLUMNS, rows))
     _write(out / "safety.json", json.dumps(json_ready(doc), indent=2) + "\n")
     refused = {f: v["excluded_seeds"] for f, v in doc["families"].items() if v["excluded_seeds"]}
+    courses = doc.get("courses") or {}
+    if courses:
+        what = (
+            "Each run is a course file (a scenario TOML, named by its stem; its own UAVs, "
+            "obstacles and seed) flown in closed loop and certified by "
+        )
+        runs_dir = "`runs/<course>/<solver>/seed-<seed>`"
+    else:
+        what = (
+            "Each run is a seeded course (swarmpc.framework.courses; `field`: the obstacle "
+            "fields of swarmpc.framework.generator) flown in closed loop and certified by "
+        )
+        runs_dir = "`runs/<family>/<solver>/seed-<seed>`"
     body = [
         "# Safety sweep",
         "",
         f"Command: `{command}`",
         "",
-        "Each run is a seeded course (swarmpc.framework.courses; `field`: the obstacle fields "
-        "of swarmpc.framework.generator) flown in closed loop and certified by "
-        "`swarmpc verify` (re-simulation, Table 5, clearance and separation at the samples "
-        "and along each step, protection zones). Counts are runs with the violation / "
+        what + "`swarmpc verify` (re-simulation, Table 5, clearance and separation at the "
+        "samples and along each step, protection zones). Counts are runs with the violation / "
         "samples in violation; formation regained = every loss of the formation (a UAV more "
         "than 1 m from its slot horizontally) ended within its phase or at a scheduled "
         "formation change followed by the next formation (the median time to regain counts "
         "the losses that ended within their phase); failing seeds name the first failing "
-        "check. The run directories "
-        "are in `runs/<family>/<solver>/seed-<seed>` (with `certificate.json`).",
+        f"check. The run directories are in {runs_dir} (with `certificate.json`).",
         "",
         md_table(*safety_table(doc)),
         "",
-        "Seeds the generator refused (excluded): "
-        + (", ".join(f"{f} {v}" for f, v in refused.items()) or "none"),
-        "",
     ]
+    if courses:
+        body += ["Course files:", ""]
+        body += [
+            f"- `{name}`: `{c['path']}` ({c['n_uav']} UAVs, {c['duration_s']:g} s, seed "
+            f"{c['seed']})"
+            for name, c in courses.items()
+        ]
+        body.append("")
+    else:
+        body += [
+            "Seeds the generator refused (excluded): "
+            + (", ".join(f"{f} {v}" for f, v in refused.items()) or "none"),
+            "",
+        ]
     errors = [r for r in rows if r["error"]]
     if errors:
         body += ["Runs that raised:", ""]
@@ -778,7 +936,8 @@ def write_safety_report(
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m swarmpc.validation.sweeps safety [OPTIONS]``: ``swarmpc sweep safety
     --families field [OPTIONS]`` (the obstacle fields of the generator, 6 obstacles and
-    30 s unless ``--obstacles`` / ``--duration`` say otherwise); the exit code."""
+    30 s unless ``--obstacles`` / ``--duration`` say otherwise; ``--families`` or
+    ``--courses`` among the options replaces ``--families field``); the exit code."""
     from swarmpc.cli import main as swarmpc_main
 
     args = list(sys.argv[1:] if argv is None else argv)
@@ -788,7 +947,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    if not any(a == "--families" or a.startswith("--families=") for a in args):
+    given = {a.split("=", 1)[0] for a in args}
+    if not given & {"--families", "--courses"}:
         args[1:1] = ["--families", "field"]
     return swarmpc_main(["sweep", *args])
 
