@@ -663,3 +663,34 @@ def test_figures_draw_the_wall_with_its_window(window_flight):
     assert spec.height == 40.0 and spec.radius == pytest.approx(math.hypot(40.0, 0.3))
     for stem in ("top_view", "section_view", "view_3d"):
         assert (out / "figures" / f"{stem}.png").stat().st_size > 10_000
+
+
+def test_reference_through_the_window_makes_the_wall_an_opening():
+    """A UAV merging into a column heads for the solid part of a wall (the wall alone would
+    leap or bypass it), while its formation slot passes the 8 m window: the reference rule
+    switches the wall to "opening" (no terms); a slot through the solid part, one that never
+    reaches the wall, or a lone box keep their own decisions."""
+    w = WALLS["window"]  # window: y in [-4, 4], z in [16, 24] on the plane x = 80
+    s = state(40.0, 10.0, 20.0)
+    own = w.activation(s, SETTINGS)
+    assert own.mode in ("leap", "bypass")
+    groups = ObstacleGroups([w], RP)
+    through = np.array(
+        [[40.0, 10.0, 20.0], [60.0, 4.0, 20.0], [75.0, 0.0, 20.0], [110.0, 0.0, 20.0]]
+    )
+    (act,) = groups.activations_at(s, 0.0, SETTINGS, through)
+    assert act.mode == "opening" and act.xy_term is None and act.z_term is None
+    # close to the frame's edge (1.5 m from it): less than R^p + the opening margin
+    edge = through.copy()
+    edge[2:, 1] = 4.0 - 1.5
+    assert groups.activations_at(s, 0.0, SETTINGS, edge)[0] == own
+    solid = np.array([[40.0, 10.0, 20.0], [110.0, 10.0, 20.0]])
+    assert groups.activations_at(s, 0.0, SETTINGS, solid)[0] == own
+    short = np.array([[40.0, 10.0, 20.0], [45.0, 9.0, 20.0]])
+    assert groups.activations_at(s, 0.0, SETTINGS, short)[0] == own
+    assert groups.activations_at(s, 0.0, SETTINGS)[0] == own
+    block = Box(name="block", x=80.0, y=10.0, half_width_x=5.0, half_width_y=5.0, z_max=30.0)
+    alone = block.activation(s, SETTINGS)
+    assert alone.mode in ("leap", "bypass")
+    around = np.array([[40.0, 10.0, 20.0], [70.0, 30.0, 20.0], [110.0, 30.0, 20.0]])
+    assert ObstacleGroups([block], RP).activations_at(s, 0.0, SETTINGS, around)[0] == alone

@@ -12,6 +12,7 @@ import numpy as np
 from swarmpc.framework.controller import SwarmController, UAVRecord
 from swarmpc.framework.formation import desired_states
 from swarmpc.framework.protocols import Solver
+from swarmpc.framework.uav_controller import reference_rows
 
 
 @dataclasses.dataclass
@@ -120,7 +121,6 @@ def simulate(
         solver = make_solver(name, opts)
     seed = sc.seed if seed is None else int(seed)
     model, dt, n, K = sc.model, sc.dt, sc.n_uav, sc.n_steps
-    hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = SwarmController(
         model=model,
         obstacles=sc.obstacles,
@@ -133,8 +133,10 @@ def simulate(
         faults=getattr(sc, "faults", None),
         workspace=getattr(sc, "workspace", None),
     )
-    leader = sc.leader.states(K + hmax + 1)
-    times_all = dt * np.arange(K + hmax + 1)
+    # the MPC uses hmax + 1 rows; walls and groups look further ahead (reference_rows)
+    rows = reference_rows(sc.mpc, model, dt)
+    leader = sc.leader.states(K + rows)
+    times_all = dt * np.arange(K + rows)
     offsets = sc.formation.offsets_over(times_all)  # (T, n, 3)
     des = desired_states(leader, offsets)  # (T, n, 4)
     nx, nu = model.n_x, model.n_u
@@ -160,7 +162,7 @@ def simulate(
     t_start = time.perf_counter()
     try:
         for k in range(K):
-            ref = np.transpose(des[k : k + hmax + 1], (1, 0, 2))  # (n, hmax + 1, 4)
+            ref = np.transpose(des[k : k + rows], (1, 0, 2))  # (n, rows, 4)
             t_step = time.perf_counter()
             recs: list[UAVRecord] = ctrl.step(k, res.states[k], ref, leader[k])
             if k == 0:

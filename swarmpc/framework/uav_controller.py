@@ -50,6 +50,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import logging
+import math
 import numbers
 import time
 from collections.abc import Callable, Sequence
@@ -406,7 +407,7 @@ class UAVController:
         x0 = self._check_state(state, "state")
         ref = self._check_reference(reference, "reference")
         lead = self._check_state(leader_state, "leader_state")
-        acts, _ = self._decide(x0, k)
+        acts, _ = self._decide(x0, k, ref)
         p0, pl = self._position(x0), self._position(lead)
         return PriorityClaim(
             uav_id=self.uav_id,
@@ -452,7 +453,8 @@ class UAVController:
             Current state, shape (n_x,).
         reference
             Desired x, y, z, psi over the horizon, shape (max(N_p) + 1, 4) (m, m, m, rad);
-            more rows are allowed and ignored.
+            more rows (up to :func:`reference_rows`) let walls and groups of touching
+            obstacles see whether the formation slot passes an opening ahead.
         neighbours
             Plans received from the other UAVs. Those of higher priority (smaller rank than
             ``priority``) are avoided (eqs. 19-20, hard separation); the others (section 3.3:
@@ -477,7 +479,7 @@ class UAVController:
         x0 = self._check_state(state, "state")
         ref = self._check_reference(reference, "reference")
         plans = self._higher_priority_plans(k, neighbours, priority)
-        acts, horizon = self._decide(x0, k)
+        acts, horizon = self._decide(x0, k, ref)
         rec = self._solve(k, x0, ref, horizon, priority, acts, plans)
         self._prev_plan = rec.plan
         return rec
@@ -562,14 +564,21 @@ class UAVController:
         ix, iy, iz = self.model.position_indices
         return x[..., [ix, iy, iz]]
 
-    def _decide(self, x0: np.ndarray, k: int) -> tuple[list[Activation], int]:
-        """Activations and N_p (eq. 23) from the state at k (memoised for the last state),
-        against the obstacles where they are at t = k dt."""
+    def _decide(
+        self, x0: np.ndarray, k: int, ref: np.ndarray | None = None
+    ) -> tuple[list[Activation], int]:
+        """Activations and N_p (eq. 23) from the state at k (memoised for the last state and
+        reference), against the obstacles where they are at t = k dt; ``ref`` (rows x, y, z,
+        psi from sample k on) feeds the reference rule of walls and groups
+        (:mod:`swarmpc.obstacles.groups`, step 4)."""
         key = x0.tobytes() + int(k).to_bytes(8, "little")
+        if ref is not None:
+            key += np.ascontiguousarray(ref).tobytes()
         if self._decision is None or self._decision[0] != key:
             s = self.settings
             t = k * self.dt
-            acts = self._groups.activations_at(x0, t, s)
+            positions = None if ref is None else ref[:, :3]
+            acts = self._groups.activations_at(x0, t, s, positions)
             horizon = horizon_for(acts, s.detection_rule, s.horizon_long, s.horizon_short)
             self._decision = (key, acts, horizon)
         return self._decision[1], self._decision[2]
@@ -1040,6 +1049,17 @@ class UAVController:
         )
         p.tag = tag
         return p
+
+
+def reference_rows(settings: Any, model: MotionModel, dt: float) -> int:
+    """Reference rows a controller uses from sample k on (what the simulator passes):
+    ``max(N_p) + 1`` for the MPC (eq. 23), extended to ``2 d^d / step_reach`` samples ahead
+    for the reference rule of walls and groups (:mod:`swarmpc.obstacles.groups`, step 4):
+    the formation slot far enough ahead to see an opening from the detection distance at
+    half the fastest speed."""
+    hmax = max(settings.horizon_long, settings.horizon_short)
+    look = int(math.ceil(2.0 * settings.detection_distance / max_step_displacement(model, dt)))
+    return max(hmax + 1, look + 1)
 
 
 def max_step_displacement(model: MotionModel, dt: float) -> float:

@@ -33,6 +33,17 @@ For a group of two or more, at time k (:meth:`ObstacleGroups.group_activation`):
    slab. The term is carried by the member the ray comes closest to; the others report mode
    ``"group"`` without terms.
 
+4. **reference rule** (walls, and groups of two or more): when the decision of steps 1-3
+   (or a wall's own) switches a leap or bypass term on, but the UAV's reference positions
+   from sample k on (the formation slot over the next ``2 d^d / step_reach`` samples:
+   :func:`swarmpc.framework.uav_controller.reference_rows`), followed as a polyline, reach
+   the structure and keep ``R^p + OPENING_MARGIN`` from every member there (certified on
+   samples ``h`` apart as in step 2), the structure is passed where the formation schedule
+   puts the slot: mode ``"opening"`` for every member, no terms. A formation changing into
+   a column in front of a wall with a window then follows its slot through the window
+   instead of leaping the wall because its velocity ray, during the merge, points at the
+   solid part. Lone boxes keep their own rules (no opening to find).
+
 Wiring
 ------
 The MPC decides the terms in :meth:`swarmpc.framework.uav_controller.UAVController._decide`
@@ -214,7 +225,13 @@ class ObstacleGroups:
         for g in self.groups:
             members = [self.obstacles[i] for i in g]
             if len(g) == 1:
-                self._groups.append(_Group(g, None, np.zeros(3), 0.0))
+                o = members[0]
+                centre, radius = np.zeros(3), 0.0
+                if isinstance(o, Wall):  # for the reference rule (step 4)
+                    c, r, z_lo, z_hi = _bounds(o)
+                    centre = np.array([c[0], c[1], 0.5 * (z_lo + z_hi)])
+                    radius = float(math.hypot(r, 0.5 * (z_hi - z_lo)))
+                self._groups.append(_Group(g, None, centre, radius))
                 continue
             env = group_envelope(members)
             corners = np.concatenate([_footprint(o) for o in members])
@@ -232,9 +249,16 @@ class ObstacleGroups:
         """The group holding obstacle ``index``."""
         return next(g for g in self.groups if index in g)
 
-    def activations_at(self, state: np.ndarray, t: float, settings: Any) -> list[Activation]:
+    def activations_at(
+        self,
+        state: np.ndarray,
+        t: float,
+        settings: Any,
+        reference: np.ndarray | None = None,
+    ) -> list[Activation]:
         """One activation per obstacle, in order: ``activation_at`` of each singleton, the
-        joint decision of each group (static obstacles only are grouped).
+        joint decision of each group (static obstacles only are grouped), then the
+        reference rule (step 4 of the module docstring) when ``reference`` is given.
 
         Parameters
         ----------
@@ -244,16 +268,56 @@ class ObstacleGroups:
             Time (s) of sample k (where moving obstacles are).
         settings
             :class:`swarmpc.framework.settings.MPCSettings`.
+        reference
+            The UAV's reference positions from sample k on, shape (m, 3) (m), or None.
         """
         out: list[Activation | None] = [None] * len(self.obstacles)
         for g in self._groups:
             if g.envelope is None:
                 i = g.members[0]
                 out[i] = self.obstacles[i].activation_at(state, t, settings)
-                continue
-            for i, act in zip(g.members, self._joint(g, state, settings), strict=True):
-                out[i] = act
+            else:
+                for i, act in zip(g.members, self._joint(g, state, settings), strict=True):
+                    out[i] = act
+            if reference is not None and g.radius > 0.0:
+                acts = [out[i] for i in g.members]
+                if any(a.xy_term is not None or a.z_term is not None for a in acts):
+                    members = [self.obstacles[i] for i in g.members]
+                    if self.reference_passes(g, members, reference, settings):
+                        for i, a in zip(g.members, acts, strict=True):
+                            out[i] = Activation(
+                                within_detection=a.within_detection,
+                                ray_distance=a.ray_distance,
+                                mode="opening",
+                            )
         return out  # type: ignore[return-value]
+
+    def reference_passes(
+        self, g: _Group, members: Sequence[Obstacle], reference: np.ndarray, settings: Any
+    ) -> bool:
+        """Whether the reference polyline reaches the structure and keeps ``R^p +
+        OPENING_MARGIN`` from every member there (certified on samples ``h = min(0.25,
+        R^p / 8)`` m apart: the smallest signed distance minus ``h / 2``)."""
+        ref = np.asarray(reference, dtype=float)
+        if ref.ndim != 2 or ref.shape[0] < 2 or not np.all(np.isfinite(ref)):
+            return False
+        rp = float(settings.protection_radius)
+        target = rp + OPENING_MARGIN
+        h = min(0.25, rp / 8.0)
+        seg = np.diff(ref, axis=0)
+        lengths = np.linalg.norm(seg, axis=1)
+        pts = [ref[:1]]
+        for a, d, L in zip(ref[:-1], seg, lengths, strict=True):
+            n = max(int(math.ceil(L / h)), 1)
+            pts.append(a + (np.arange(1, n + 1) / n)[:, None] * d)
+        p = np.concatenate(pts)
+        # samples farther than radius + target + h from the bounding sphere's centre keep
+        # more than target + h from every member, and so does the polyline within h / 2
+        near = np.linalg.norm(p - g.centre, axis=1) <= g.radius + target + h
+        if not np.any(near):
+            return False  # the reference does not reach the structure: nothing to decide
+        f, _ = self._union_sd(members, p[near])  # consecutive samples are <= h apart
+        return bool(f.min() - 0.5 * h >= target)
 
     def group_activation(self, members: Sequence[int], state: np.ndarray, settings: Any):
         """The joint activations (one per member, in order) of the group ``members``."""
