@@ -55,12 +55,12 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
     each step, :func:`swarmpc.framework.verify.summary_figures`); the line ends with the
     certificate's verdict, ``CERTIFIED`` or ``NOT CERTIFIED`` (after the failed checks)::
 
-        paper: 200 steps with apcmpio in 13.4 s (first step 20.1 s, incl. compilation)
-        -> runs/paper-apcmpio; final formation error 0.07 m; 0 steps through an obstacle
-        (0 samples inside, deepest 0.000 m), min clearance along steps 0.590 m (samples
-        2.000 m); 7 protection-zone intrusions (0 deeper than at the start); min separation
-        along steps 3.711 m (samples 4.000 m); workspace unbounded; Table 5 violations 0;
-        CERTIFIED
+        paper: 200 steps with apcmpio in 49.2 s (first step 0.9 s, incl. the kernels compiled or
+        loaded from the disk cache) -> runs/paper-apcmpio; final formation error 0.07 m; 0 steps
+        through an obstacle (0 samples inside, deepest 0.000 m), min clearance along steps 0.000
+        m (samples 0.000 m); 6 protection-zone intrusions (0 deeper than at the start); min
+        separation along steps 4.008 m (samples 4.149 m); workspace unbounded; Table 5
+        violations 0; safety layer: 5 manoeuvres, 0 uncertified steps; CERTIFIED
 
     (one line; wrapped here). Lengths in m, times in s.
     """
@@ -104,8 +104,8 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
     )
     return (
         f"{summary['scenario']}: {summary['steps']} steps with {summary['solver']} in "
-        f"{summary['wall_time_s']:.1f} s (first step {summary['first_step_s']:.1f} s, incl. "
-        f"compilation) -> {out}; final formation error "
+        f"{summary['wall_time_s']:.1f} s (first step {summary['first_step_s']:.1f} s, incl. the "
+        f"kernels compiled or loaded from the disk cache) -> {out}; final formation error "
         f"{summary['formation_error_xy_final_m']:.2f} m; {obstacles}; {separation}; {workspace}; "
         f"Table 5 violations {summary['table5_violations']['total']}; {layer}; {verdict}"
     )
