@@ -381,43 +381,37 @@ class MPCProblem:
             trajectory=traj,
         )
 
+    #: row groups of :meth:`row_groups`, in the order :meth:`hazard_key` ranks them
+    ROW_GROUPS = ("obstacle", "separation", "model")
+
+    def _row_layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """(step, group) of every constraint row, in the layout of
+        :func:`swarmpc.framework.kernel.problem_kernel` (computed once)."""
+        layout = getattr(self, "_layout", None)
+        if layout is None or len(layout[0]) != self.n_rows:
+            ns, d = self.safety_horizon, self.model.position_delay_steps
+            seg = np.arange(d, ns) + 1
+            parts = [(np.repeat(np.arange(ns) + 1, self.model.n_constraint_rows), 2)]
+            parts += [(np.repeat(seg, max(self.substeps, 1)), 0)] * len(self.clearance_kinds)
+            parts += [(seg, 1)] * len(self.nbp)
+            parts.append((np.repeat(np.arange(d + 1, ns + 1), 6), 0))
+            steps = np.concatenate([p for p, _ in parts]).astype(np.int64)
+            groups = np.concatenate([np.full(len(p), g, dtype=np.int64) for p, g in parts])
+            layout = self._layout = (steps, groups)
+        return layout
+
     def row_steps(self) -> np.ndarray:
         """The prediction step each constraint row belongs to, shape (n_rows,) (int): eq. 5
         rows of step s -> s + 1 and the clearance / separation rows along that step give s + 1,
         a workspace row at sample s gives s (the layout of
         :func:`swarmpc.framework.kernel.problem_kernel`)."""
-        if getattr(self, "_row_steps", None) is None or len(self._row_steps) != self.n_rows:
-            ns, d = self.safety_horizon, self.model.position_delay_steps
-            seg = np.arange(d, ns) + 1
-            parts = [np.repeat(np.arange(ns) + 1, self.model.n_constraint_rows)]
-            parts += [np.repeat(seg, max(self.substeps, 1))] * len(self.clearance_kinds)
-            parts += [seg] * len(self.nbp)
-            parts.append(np.repeat(np.arange(d + 1, ns + 1), 6))
-            self._row_steps = np.concatenate(parts).astype(np.int64)
-        return self._row_steps
-
-    #: row groups of :meth:`row_groups`, in the order :meth:`hazard_key` ranks them
-    ROW_GROUPS = ("obstacle", "separation", "model")
+        return self._row_layout()[0]
 
     def row_groups(self) -> np.ndarray:
         """The group of each constraint row, shape (n_rows,) (int, index into
         :attr:`ROW_GROUPS`): 0 obstacle clearance and workspace rows (a fixed world),
         1 separation rows (neighbour plans, possibly stale), 2 eq. 5 model rows."""
-        if getattr(self, "_row_groups", None) is None or len(self._row_groups) != self.n_rows:
-            ns, d = self.safety_horizon, self.model.position_delay_steps
-            free = max(ns - d, 0)
-            n_model = ns * self.model.n_constraint_rows
-            n_clear = len(self.clearance_kinds) * max(self.substeps, 1) * free
-            n_sep = len(self.nbp) * free
-            self._row_groups = np.concatenate(
-                [
-                    np.full(n_model, 2),
-                    np.zeros(n_clear, dtype=np.int64),
-                    np.ones(n_sep, dtype=np.int64),
-                    np.zeros(self.n_rows - n_model - n_clear - n_sep, dtype=np.int64),
-                ]
-            ).astype(np.int64)
-        return self._row_groups
+        return self._row_layout()[1]
 
     def hazard_key(self, ev: Evaluation) -> tuple[float, ...]:
         """Order of plans that break hard rows (smaller is safer; docs/safety.md, "Which
@@ -437,14 +431,6 @@ class MPCProblem:
             first = int(steps[sel].min()) if np.any(sel) else self.safety_horizon + 1
             key += [-float(first), float(np.sum(ev.rows[sel]))]
         return tuple(key)
-
-    def time_to_violation(self, ev: Evaluation) -> int:
-        """First prediction step at which a row of ``ev`` is violated (beyond the feasibility
-        tolerance); ``safety_horizon + 1`` when none is."""
-        bad = ev.rows > self.feasibility_tolerance
-        if not np.any(bad):
-            return self.safety_horizon + 1
-        return int(self.row_steps()[bad].min())
 
     def full_controls(self, x: np.ndarray) -> np.ndarray:
         """Control sequence (N_m, n_u) from free decision variables ``x`` (n_free,)."""

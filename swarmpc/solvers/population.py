@@ -25,7 +25,7 @@ import numpy as np
 
 from swarmpc.framework.protocols import Solver, SolveResult
 
-_COMPILED: dict[int, dict[str, Any]] = {}
+_COMPILED: dict[Any, dict[str, Any]] = {}
 _LOCK = threading.Lock()
 
 
@@ -34,10 +34,9 @@ def compiled_loops(member_eval: Any) -> dict[str, Any]:
     kernel (``member_eval``: :attr:`swarmpc.framework.problem.CompiledKernels.member_eval`),
     compiled once per process or loaded from the disk cache."""
     with _LOCK:
-        key = id(member_eval)
-        if key not in _COMPILED:
-            _COMPILED[key] = _compiled_loops(member_eval)
-        return _COMPILED[key]
+        if member_eval not in _COMPILED:
+            _COMPILED[member_eval] = _compiled_loops(member_eval)
+        return _COMPILED[member_eval]
 
 
 def _compiled_loops(member_eval: Any) -> dict[str, Any]:
