@@ -10,6 +10,7 @@ subproblem.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import logging
 import math
@@ -46,6 +47,11 @@ class IpoptSolver(Solver):
         Reuse the multipliers of the previous solve of the same UAV subproblem and structure.
     print_level
         IPOPT print level (0 = silent).
+    max_structures
+        How many ``nlpsol`` instances (one per problem structure) are kept; the least recently
+        used one (and its warm-start multipliers) is dropped beyond it. Each instance holds
+        its SX graph and IPOPT's buffers (tens of MB on a forest course), so an unbounded
+        cache grows to gigabytes over a long flight among many obstacles.
     retry_cold
         When the warm-started solve ends at an infeasible (or non-finite) point, solve once
         more from the hold-the-state plan without multipliers (documented fallback: on the
@@ -71,6 +77,7 @@ class IpoptSolver(Solver):
     warm_start_multipliers: bool = True
     print_level: int = 0
     retry_cold: bool = True
+    max_structures: int = 24
     _state: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -80,6 +87,11 @@ class IpoptSolver(Solver):
             or (self.max_iter < 1)
         ):
             raise ConfigurationError("must be an integer >= 1", "solver.options.max_iter")
+        n = self.max_structures
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ConfigurationError(
+                f"must be an integer >= 1, got {n!r}", "solver.options.max_structures"
+            )
         for f in ("max_wall_time", "tol", "constr_viol_tol"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v > 0):
@@ -97,8 +109,12 @@ class IpoptSolver(Solver):
 
         ca = require("casadi")
         key = problem.structure_key()
-        cache = self._state.setdefault("solvers", {})
-        if key not in cache:
+        cache: collections.OrderedDict = self._state.setdefault(
+            "solvers", collections.OrderedDict()
+        )
+        if key in cache:
+            cache.move_to_end(key)
+        else:
             sym = symbolic_problem(problem)
             nlp = {"x": sym.x, "p": sym.p, "f": sym.f, "g": sym.g}
             opts = {
@@ -110,7 +126,14 @@ class IpoptSolver(Solver):
                 "ipopt.tol": self.tol,
                 "ipopt.constr_viol_tol": self.constr_viol_tol,
             }
-            cache[key] = ca.nlpsol(f"mpc_{len(cache)}", "ipopt", nlp, opts)
+            built = self._state.get("built", 0)
+            self._state["built"] = built + 1
+            cache[key] = ca.nlpsol(f"mpc_{built}", "ipopt", nlp, opts)
+            while len(cache) > self.max_structures:
+                old, _ = cache.popitem(last=False)
+                mults = self._state.get("multipliers", {})
+                for mkey in [m for m in mults if m[1] == old]:
+                    del mults[mkey]
         return cache[key], key
 
     def solve(self, problem: Any, warm_start: np.ndarray | None, rng: np.random.Generator):
