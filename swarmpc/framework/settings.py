@@ -126,6 +126,15 @@ class MPCSettings:
         ``"apcmpio"`` (a population search finds a feasible plan, or the least violation,
         where a gradient method started from an infeasible point may not); ``"own"``: the
         run's own solver.
+    warm_start_projection
+        True (default): the previous plan shifted by one step (the warm start of every solver,
+        and the fixed altitude commands of the semi-decoupled xy subproblem of section 4.2) is
+        first clipped, step by step along its own rollout from the current state, into the
+        admissible box of eq. 5. The shifted plan was admissible from the state it was planned
+        for; from a measured state that differs (position noise, a state the safety layer
+        changed) its fixed altitude commands can break eq. 5's rate rows, which no xy control
+        can repair, and the xy search then has no feasible candidate at all. False: the shifted
+        plan as it is (the paper's wording).
     """
 
     horizon_long: int = 6
@@ -161,6 +170,7 @@ class MPCSettings:
     safety_layer: Literal["manoeuvres", "off"] = "manoeuvres"
     lower_priority_rows: bool = True
     safety_repair_solver: str = "apcmpio"
+    warm_start_projection: bool = True
 
     def __post_init__(self) -> None:
         def positive_int(name: str) -> None:
@@ -239,6 +249,11 @@ class MPCSettings:
             raise ConfigurationError(
                 f"must be a registered solver name or 'own', got {rs!r}",
                 "mpc.safety_repair_solver",
+            )
+        if not isinstance(self.warm_start_projection, bool):
+            raise ConfigurationError(
+                f"must be true or false, got {self.warm_start_projection!r}",
+                "mpc.warm_start_projection",
             )
         f = self.intrusion_floor
         if isinstance(f, bool) or not (math.isfinite(f) and 0 <= f <= self.protection_radius):

@@ -271,6 +271,20 @@ def _check_index(value: Any, name: str, minimum: int) -> int:
 # --- the controller ------------------------------------------------------------------------
 
 
+def admissible_rollout(model: MotionModel, x0: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
+    """``U`` (N_m, n_u) clipped step by step into the admissible box of eq. 5 at the states of
+    its own rollout from ``x0`` (n_x,); a non-finite bound leaves that control as it is."""
+    out = np.array(U, dtype=float)
+    x = np.asarray(x0, dtype=float)[None]
+    for s in range(len(out)):
+        lo, hi = model.admissible_box(x, dt)
+        lo, hi = np.asarray(lo, dtype=float).reshape(-1), np.asarray(hi, dtype=float).reshape(-1)
+        ok = np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)
+        out[s] = np.where(ok, np.clip(out[s], lo, hi), out[s])
+        x = model.step_batch(x, out[s][None], dt)
+    return out
+
+
 class UAVController:
     """MPC controller of one UAV (sections 3-4), for distributed stacks.
 
@@ -584,13 +598,17 @@ class UAVController:
         return self._decision[1], self._decision[2]
 
     def _warm_start(self, x0: np.ndarray) -> np.ndarray:
-        """The previous plan shifted by one step (last control held); the hold-the-state plan
-        when there is none or it is not a finite (N_m, n_u) array."""
+        """The previous plan shifted by one step (last control held), clipped into eq. 5's
+        admissible box along its rollout from ``x0`` (``mpc.warm_start_projection``); the
+        hold-the-state plan when there is none or it is not a finite (N_m, n_u) array."""
         nm = self.settings.control_horizon
         prev = self._prev_plan
         if prev is None or prev.shape != (nm, self.model.n_u) or not np.all(np.isfinite(prev)):
             return np.tile(self.model.hold_control(x0), (nm, 1))
-        return np.vstack([prev[1:], prev[-1:]])  # shifted by one step, last control held
+        shifted = np.vstack([prev[1:], prev[-1:]])  # shifted by one step, last control held
+        if not self.settings.warm_start_projection:
+            return shifted
+        return admissible_rollout(self.model, x0, shifted, self.dt)
 
     def _solve(
         self,
