@@ -637,8 +637,17 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
     return sym
 
 
-def _bucket(n: int) -> int:
-    """Capacity bucket for ``n`` rows: 0, 1, 2, 4, 8, ... (few symbolic structures)."""
+#: smallest capacity of the soft-term and neighbour blocks of :func:`padded` (a run then
+#: builds one IPOPT instance per clearance capacity and horizon instead of one per combination
+#: of 0, 1, 2 or 4 active terms: measured on the 6-UAV forest course, 25 -> 9 instances in the
+#: first 10 s, each 3-6 s to build)
+MIN_TERM_CAPACITY = 4
+
+
+def _bucket(n: int, floor: int = 0) -> int:
+    """Capacity bucket for ``n`` rows: 0, 1, 2, 4, 8, ..., at least ``floor`` (few symbolic
+    structures)."""
+    n = max(int(n), int(floor))
     return 0 if n <= 0 else 1 << (n - 1).bit_length()
 
 
@@ -667,12 +676,14 @@ def padded(problem: MPCProblem) -> MPCProblem:
             flags.append(np.array([0.0, 0.0, 0.0]))
             motion.append(np.zeros(6))
     n_xy, n_z, n_nb = len(problem.oxy), len(problem.oz), len(problem.nbp)
-    pad_xy = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (_bucket(n_xy) - n_xy, 1))
+    cap_xy, cap_z = _bucket(n_xy, MIN_TERM_CAPACITY), _bucket(n_z, MIN_TERM_CAPACITY)
+    cap_nb = _bucket(n_nb, MIN_TERM_CAPACITY)
+    pad_xy = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (cap_xy - n_xy, 1))
     oxy = np.vstack([problem.oxy, pad_xy])
-    oz = np.vstack([problem.oz, np.zeros((_bucket(n_z) - n_z, 4))])
-    far = np.full((_bucket(n_nb) - n_nb, problem.nbp.shape[1]), 1.0e6)
+    oz = np.vstack([problem.oz, np.zeros((cap_z - n_z, 4))])
+    far = np.full((cap_nb - n_nb, problem.nbp.shape[1]), 1.0e6)
     nbp = np.vstack([problem.nbp, far])
-    nbf = np.vstack([problem.nbf, np.zeros((_bucket(n_nb) - n_nb, 3))])
+    nbf = np.vstack([problem.nbf, np.zeros((cap_nb - n_nb, 3))])
     out = MPCProblem.__new__(MPCProblem)
     out.__dict__.update(problem.__dict__)
     out.clearance_kinds = np.asarray(new_kinds, dtype=np.int64)
