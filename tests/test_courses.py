@@ -463,3 +463,29 @@ def test_hand_written_courses_load(path):
 
 def test_there_are_hand_written_courses():
     assert len(list(COURSE_DIR.glob("*.toml"))) >= 10
+
+
+STRESS_DIR = COURSE_DIR.parent / "stress"
+
+
+def test_stress_courses_load_and_are_what_their_script_writes(tmp_path):
+    """validation/stress holds what validation/stress/make_courses.py generates (the same
+    UAVs, obstacles and schedule), and every file loads."""
+    import importlib.util
+
+    from swarmpc.framework.scenario import load_scenario
+
+    spec = importlib.util.spec_from_file_location("make_courses", STRESS_DIR / "make_courses.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    written = mod.main(tmp_path)
+    assert len(written) == len(list(STRESS_DIR.glob("*.toml"))) >= 20
+    for fresh in written:
+        shipped = STRESS_DIR / fresh.name
+        new, old = (tomllib.loads(p.read_text()) for p in (fresh, shipped))
+        for section in ("uavs", "obstacles", "formation", "leader", "workspace"):
+            assert old.get(section) is not None, (fresh.name, section)
+            assert new[section] == old[section], (fresh.name, section)
+        assert new.get("mpc", {}).get("horizon_short") == old.get("mpc", {}).get("horizon_short")
+        sc = load_scenario(str(shipped))
+        assert sc.duration > 0
