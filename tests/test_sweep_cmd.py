@@ -374,3 +374,39 @@ def test_module_entry_is_the_cli_with_the_field_family(monkeypatch):
         ["sweep", "safety", "--courses=validation/courses"],
     ]
     assert sweeps.main(["faults"]) == 2
+
+
+def test_a_loss_open_at_an_early_end_is_not_judged():
+    formed = [
+        {"shape": "column", "t_start": 0.0, "formed_at": 0.0},
+        {"shape": "ring", "t_start": 33.0, "formed_at": None},
+    ]
+    gaps = [{"lost_at": 31.0, "regained_at": None}]  # open at the change to a ring 1.5 s long
+    short = {"formed": formed, "formation_gaps": gaps, "end_s": 34.5, "last_detection_s": 20.0}
+    row = sweeps._formation_row(short)
+    assert row["formation_verdict"] == "unjudged" and not row["formation_regained"]
+    # the same loss with 12 s of flight after the change: judged, and not regained
+    long = dict(short, end_s=45.0)
+    assert sweeps._formation_row(long)["formation_verdict"] == "open"
+    # a field that lasts to 2 s before the end: not judged, even for a loss from t = 1 s
+    forest = [{"shape": "grid", "t_start": 0.0, "formed_at": 0.0}]
+    in_field = {
+        "formed": forest,
+        "formation_gaps": [{"lost_at": 1.0, "regained_at": None}],
+        "end_s": 32.0,
+        "last_detection_s": 30.0,
+    }
+    assert sweeps._formation_row(in_field)["formation_verdict"] == "unjudged"
+    assert sweeps._formation_row(dict(in_field, last_detection_s=12.0))["formation_verdict"] == (
+        "open"
+    )
+    rows = [
+        _row("forest", 0, "apcmpio", formation_regained=False, formation_verdict="unjudged"),
+        _row("forest", 1, "apcmpio"),
+        _row("forest", 2, "apcmpio", formation_regained=False, formation_verdict="open"),
+    ]
+    doc = summarise_safety(rows, {"forest": []})
+    e = doc["solvers"]["apcmpio"]
+    assert (e["formation_regained"], e["formation_unjudged"]) == (1, 1)
+    _, lines = safety_table(doc)
+    assert lines[-1][8] == "1 / 2 (1 not judged)"

@@ -78,6 +78,14 @@ def formed_times(run: Any, threshold: float = 1.0) -> list[dict]:
     return out
 
 
+def last_detection_time(run: Any) -> float | None:
+    """The last sample time (s) at which some UAV detected an obstacle (None if none ever
+    did): when the obstacle field was behind the swarm."""
+    K = run.steps_done
+    seen = [k for k in range(K) if any(len(act) for act in run.active[k])]
+    return float(run.times[seen[-1]]) if seen else None
+
+
 def formation_gaps(run: Any, threshold: float = 1.0, min_samples: int = 2) -> list[dict]:
     """Intervals in which a formed formation was lost and when it was regained.
 
@@ -177,6 +185,8 @@ def run_metrics(run: Any) -> dict:
         "formation_error_z_max_m": float(np.abs(e_z).max()),
         "formed": formed_times(run),
         "formation_gaps": formation_gaps(run),
+        "end_s": float(run.times[K]),
+        "last_detection_s": last_detection_time(run),
         "horizon_switches": switches,
         "horizon_values": sorted({int(h) for h in np.unique(run.horizon[:K])}) if K else [],
         "solve_time_median_s": float(np.nanmedian(st_t)) if K else None,

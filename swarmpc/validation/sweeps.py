@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future
@@ -79,6 +80,7 @@ SAFETY_COLUMNS = (
     "min_separation_m",
     "formation_losses",
     "formation_regained",
+    "formation_verdict",
     "regain_time_median_s",
     "infeasible_steps",
     "steps",
@@ -612,20 +614,35 @@ def _certificate_row(cert: Any) -> dict[str, Any]:
     }
 
 
-def _formation_row(summary: dict[str, Any]) -> dict[str, Any]:
-    """Formation losses of ``summary.json`` (``formation_gaps``, ``formed``).
+#: a loss of the formation still open when the flight ends is judged only when the flight went
+#: on for at least this long (s) after the loss began, the obstacle field was behind the swarm
+#: (no UAV detecting an obstacle) and the last formation change: a course that ends sooner
+#: does not leave the time to regain it (10 s = 20 samples at the paper's rate)
+REGAIN_WINDOW_S = 10.0
+
+
+def _formation_row(summary: dict[str, Any], window_s: float = REGAIN_WINDOW_S) -> dict[str, Any]:
+    """Formation losses of ``summary.json`` (``formation_gaps``, ``formed``, ``end_s``,
+    ``last_detection_s``).
 
     A loss is regained when the formation is back within its phase (the time to regain is
     ``regained_at - lost_at``, s), or when it is still open at a scheduled formation change
     and the next phase's formation is formed (the UAVs leave their slots ahead of a change
-    their horizon sees). A loss still open when the flight ends is not regained.
+    their horizon sees). A loss still open when the flight ends is not regained, unless the
+    flight left less than ``window_s`` after the latest of the loss, the last obstacle
+    detection and the start of the phase that followed it: then it is not judged (the
+    schedule does not allow it). Verdict ``formation_verdict``: ``"regained"`` (every
+    loss), ``"open"`` (a judged loss was not regained) or ``"unjudged"`` (only losses that
+    were not judged).
     """
     import statistics
 
     gaps = summary.get("formation_gaps") or []
     phases = summary.get("formed") or []
+    end = summary.get("end_s")
+    seen = summary.get("last_detection_s")
     times = []
-    regained = 0
+    regained = unjudged = 0
     for g in gaps:
         if g["regained_at"] is not None:
             times.append(g["regained_at"] - g["lost_at"])
@@ -634,9 +651,20 @@ def _formation_row(summary: dict[str, Any]) -> dict[str, Any]:
         i = max((j for j, ph in enumerate(phases) if ph["t_start"] <= g["lost_at"]), default=-1)
         if 0 <= i < len(phases) - 1 and phases[i + 1]["formed_at"] is not None:
             regained += 1
+            continue
+        since = max(g["lost_at"], -math.inf if seen is None else seen)
+        if 0 <= i < len(phases) - 1:
+            since = max(since, phases[i + 1]["t_start"])
+        if end is not None and end - since < window_s:
+            unjudged += 1
+    if regained + unjudged < len(gaps):
+        verdict = "open"
+    else:
+        verdict = "unjudged" if unjudged else "regained"
     return {
         "formation_losses": len(gaps),
-        "formation_regained": regained == len(gaps),
+        "formation_regained": verdict == "regained",
+        "formation_verdict": verdict,
         "regain_time_median_s": statistics.median(times) if times else "",
         "regain_times_s": times,
         "infeasible_steps": int(
@@ -679,7 +707,7 @@ def safety_task(case: SafetyCase | CourseFile, seed: int, solver: str, out: str)
         message = " ".join(f"{type(exc).__name__}: {exc}".split())
         row.update({c: "" for c in SAFETY_COLUMNS if c not in row})
         row.update(certified=False, first_failed_check="error", error=message, regain_times_s=[])
-        row.update(formation_regained=False)
+        row.update(formation_regained=False, formation_verdict="open")
     else:
         row.update(_certificate_row(cert))
         row.update(_formation_row(summary))
@@ -775,6 +803,7 @@ def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, A
         "zone_intrusions": total("zone_intrusions"),
         "table5_violations": total("table5_violations"),
         "formation_regained": sum(1 for r in rows if r["formation_regained"]),
+        "formation_unjudged": sum(1 for r in rows if _verdict(r) == "unjudged"),
         "regain_time_median_s": statistics.median(times) if times else None,
         "min_clearance_m": smallest("min_clearance_m"),
         "min_separation_m": smallest("min_separation_m"),
@@ -854,7 +883,7 @@ def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
             _count_cell(e, "separation_violations", "runs_with_separation_violation"),
             _count_cell(e, "zone_intrusions", "runs_with_zone_intrusion"),
             _count_cell(e, "table5_violations", "runs_with_table5_violation"),
-            f"{e['formation_regained']} / {e['runs']}",
+            _regained_cell(e),
             "-" if median is None else f"{median:.1f}",
             _failing_cell(e["failing_seeds"]),
         ]
@@ -862,6 +891,21 @@ def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
     rows = [line(f, s, e) for f, fam in doc["families"].items() for s, e in fam["solvers"].items()]
     rows += [line("all", s, e) for s, e in doc["solvers"].items()]
     return header, rows
+
+
+def _verdict(row: dict[str, Any]) -> str:
+    """A row's formation verdict (rows without ``formation_verdict``: from the boolean)."""
+    verdict = row.get("formation_verdict")
+    if verdict:
+        return str(verdict)
+    return "regained" if row.get("formation_regained") else "open"
+
+
+def _regained_cell(e: dict[str, Any]) -> str:
+    """``regained / judged runs``, and how many runs were too short to judge."""
+    unjudged = e.get("formation_unjudged", 0)
+    cell = f"{e['formation_regained']} / {e['runs'] - unjudged}"
+    return cell + (f" ({unjudged} not judged)" if unjudged else "")
 
 
 def write_safety_report(
@@ -903,8 +947,12 @@ def write_safety_report(
         "samples and along each step, protection zones). Counts are runs with the violation / "
         "samples in violation; formation regained = every loss of the formation (a UAV more "
         "than 1 m from its slot horizontally) ended within its phase or at a scheduled "
-        "formation change followed by the next formation (the median time to regain counts "
-        "the losses that ended within their phase); failing seeds name the first failing "
+        "formation change followed by the next formation, over the runs where it can be "
+        f"judged (a loss still open at the end of a flight that went on for less than "
+        f"{REGAIN_WINDOW_S:g} s after it began, after the last obstacle detection and after "
+        "the last formation change is not judged: the course does not leave the time); the "
+        "median time to regain counts the losses that ended within their phase; failing "
+        "seeds name the first failing "
         f"check. The run directories are in {runs_dir} (with `certificate.json`).",
         "",
         md_table(*safety_table(doc)),
