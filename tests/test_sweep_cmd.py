@@ -410,3 +410,18 @@ def test_a_loss_open_at_an_early_end_is_not_judged():
     assert (e["formation_regained"], e["formation_unjudged"]) == (1, 1)
     _, lines = safety_table(doc)
     assert lines[-1][8] == "1 / 2 (1 not judged)"
+
+
+def test_safety_layer_triggers_are_counted_per_flight():
+    rows = [
+        _row("movers", 0, "apcmpio", manoeuvres=3, uncertified_steps=1),
+        _row("movers", 1, "apcmpio"),
+    ]
+    doc = summarise_safety(rows, {"movers": []})
+    e = doc["solvers"]["apcmpio"]
+    assert (e["manoeuvres"], e["uncertified_steps"], e["runs_with_safety_layer"]) == (3, 1, 1)
+    header, lines = safety_table(doc)
+    col = header.index("safety layer per flight (manoeuvres / uncertified steps, mean)")
+    assert lines[-1][col] == "1.5 / 0.5"
+    row = sweeps._formation_row({"formed": [], "formation_gaps": []})
+    assert row["formation_verdict"] == "regained"

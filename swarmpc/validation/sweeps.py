@@ -82,6 +82,8 @@ SAFETY_COLUMNS = (
     "formation_regained",
     "formation_verdict",
     "regain_time_median_s",
+    "manoeuvres",
+    "uncertified_steps",
     "infeasible_steps",
     "steps",
     "wall_time_s",
@@ -670,6 +672,8 @@ def _formation_row(summary: dict[str, Any], window_s: float = REGAIN_WINDOW_S) -
         "infeasible_steps": int(
             sum(v for k, v in (summary.get("status_counts") or {}).items() if k != "ok")
         ),
+        "manoeuvres": int((summary.get("safety_layer") or {}).get("manoeuvres", 0)),
+        "uncertified_steps": int((summary.get("safety_layer") or {}).get("uncertified", 0)),
         "steps": int(summary.get("steps", 0)),
     }
 
@@ -804,6 +808,11 @@ def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, A
         "table5_violations": total("table5_violations"),
         "formation_regained": sum(1 for r in rows if r["formation_regained"]),
         "formation_unjudged": sum(1 for r in rows if _verdict(r) == "unjudged"),
+        "manoeuvres": total("manoeuvres"),
+        "uncertified_steps": total("uncertified_steps"),
+        "runs_with_safety_layer": sum(
+            1 for r in rows if (r.get("manoeuvres") or 0) + (r.get("uncertified_steps") or 0)
+        ),
         "regain_time_median_s": statistics.median(times) if times else None,
         "min_clearance_m": smallest("min_clearance_m"),
         "min_separation_m": smallest("min_separation_m"),
@@ -869,6 +878,7 @@ def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
         "Table 5 (runs / samples)",
         "formation regained",
         "median time to regain (s)",
+        "safety layer per flight (manoeuvres / uncertified steps, mean)",
         "failing seeds (first failing check)",
     ]
 
@@ -885,6 +895,7 @@ def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
             _count_cell(e, "table5_violations", "runs_with_table5_violation"),
             _regained_cell(e),
             "-" if median is None else f"{median:.1f}",
+            _safety_layer_cell(e),
             _failing_cell(e["failing_seeds"]),
         ]
 
@@ -899,6 +910,12 @@ def _verdict(row: dict[str, Any]) -> str:
     if verdict:
         return str(verdict)
     return "regained" if row.get("formation_regained") else "open"
+
+
+def _safety_layer_cell(e: dict[str, Any]) -> str:
+    """Mean safety-layer manoeuvres and uncertified steps per flight (docs/safety.md)."""
+    n = max(int(e["runs"]), 1)
+    return f"{e.get('manoeuvres', 0) / n:.1f} / {e.get('uncertified_steps', 0) / n:.1f}"
 
 
 def _regained_cell(e: dict[str, Any]) -> str:
@@ -951,7 +968,9 @@ def write_safety_report(
         f"judged (a loss still open at the end of a flight that went on for less than "
         f"{REGAIN_WINDOW_S:g} s after it began, after the last obstacle detection and after "
         "the last formation change is not judged: the course does not leave the time); the "
-        "median time to regain counts the losses that ended within their phase; failing "
+        "median time to regain counts the losses that ended within their phase; the safety "
+        "layer column is the mean number per flight of UAV-steps whose planned control was "
+        "replaced by a certified manoeuvre and of UAV-steps with no certified plan; failing "
         "seeds name the first failing "
         f"check. The run directories are in {runs_dir} (with `certificate.json`).",
         "",
