@@ -272,8 +272,27 @@ def _check_index(value: Any, name: str, minimum: int) -> int:
 
 
 def admissible_rollout(model: MotionModel, x0: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
-    """``U`` (N_m, n_u) clipped step by step into the admissible box of eq. 5 at the states of
-    its own rollout from ``x0`` (n_x,); a non-finite bound leaves that control as it is."""
+    """A control sequence clipped step by step into the admissible box of eq. 5.
+
+    Parameters
+    ----------
+    model
+        The motion model (:meth:`MotionModel.admissible_box`, :meth:`MotionModel.step_batch`).
+    x0
+        State at the first control, shape (n_x,).
+    U
+        Control sequence, shape (N_m, n_u), in the model's units.
+    dt
+        Sample period tau (s).
+
+    Returns
+    -------
+    np.ndarray
+        (N_m, n_u): row s clipped into the box at the state its predecessors lead to from
+        ``x0`` (eq. 3), so the sequence meets eq. 5's rows of every step; a bound that is not
+        finite (or an empty box) leaves that control as it is. An admissible ``U`` comes back
+        unchanged.
+    """
     out = np.array(U, dtype=float)
     x = np.asarray(x0, dtype=float)[None]
     for s in range(len(out)):
