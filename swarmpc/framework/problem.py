@@ -639,7 +639,7 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
 
 #: smallest capacity of the soft-term and neighbour blocks of :func:`padded` (a run then
 #: builds one IPOPT instance per clearance capacity and horizon instead of one per combination
-#: of 0, 1, 2 or 4 active terms: measured on the 6-UAV forest course, 25 -> 9 instances in the
+#: of 0, 1, 2 or 4 active terms: measured on the 6-UAV forest course, 25 -> 6 instances in the
 #: first 10 s, each 3-6 s to build)
 MIN_TERM_CAPACITY = 4
 

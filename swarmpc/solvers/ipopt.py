@@ -81,17 +81,12 @@ class IpoptSolver(Solver):
     _state: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if (
-            isinstance(self.max_iter, bool)
-            or not isinstance(self.max_iter, int)
-            or (self.max_iter < 1)
-        ):
-            raise ConfigurationError("must be an integer >= 1", "solver.options.max_iter")
-        n = self.max_structures
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ConfigurationError(
-                f"must be an integer >= 1, got {n!r}", "solver.options.max_structures"
-            )
+        for f in ("max_iter", "max_structures"):
+            n = getattr(self, f)
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise ConfigurationError(
+                    f"must be an integer >= 1, got {n!r}", "solver.options." + f
+                )
         for f in ("max_wall_time", "tol", "constr_viol_tol"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v > 0):

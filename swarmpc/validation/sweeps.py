@@ -643,6 +643,7 @@ def _formation_row(summary: dict[str, Any], window_s: float = REGAIN_WINDOW_S) -
     phases = summary.get("formed") or []
     end = summary.get("end_s")
     seen = summary.get("last_detection_s")
+    layer = summary.get("safety_layer") or {}
     times = []
     regained = unjudged = 0
     for g in gaps:
@@ -672,8 +673,8 @@ def _formation_row(summary: dict[str, Any], window_s: float = REGAIN_WINDOW_S) -
         "infeasible_steps": int(
             sum(v for k, v in (summary.get("status_counts") or {}).items() if k != "ok")
         ),
-        "manoeuvres": int((summary.get("safety_layer") or {}).get("manoeuvres", 0)),
-        "uncertified_steps": int((summary.get("safety_layer") or {}).get("uncertified", 0)),
+        "manoeuvres": int(layer.get("manoeuvres", 0)),
+        "uncertified_steps": int(layer.get("uncertified", 0)),
         "steps": int(summary.get("steps", 0)),
     }
 
@@ -965,7 +966,7 @@ def write_safety_report(
         "samples in violation; formation regained = every loss of the formation (a UAV more "
         "than 1 m from its slot horizontally) ended within its phase or at a scheduled "
         "formation change followed by the next formation, over the runs where it can be "
-        f"judged (a loss still open at the end of a flight that went on for less than "
+        "judged (a loss still open at the end of a flight that went on for less than "
         f"{REGAIN_WINDOW_S:g} s after it began, after the last obstacle detection and after "
         "the last formation change is not judged: the course does not leave the time); the "
         "median time to regain counts the losses that ended within their phase; the safety "
