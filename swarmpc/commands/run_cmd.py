@@ -96,6 +96,11 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
     layer = (
         f"safety layer: {sl.get('manoeuvres', 0)} manoeuvres, "
         f"{sl.get('uncertified', 0)} uncertified steps"
+        + (
+            f" ({sl['uncertified_on_committed']} on the last certified trajectory)"
+            if sl.get("uncertified_on_committed")
+            else ""
+        )
     )
     verdict = (
         "CERTIFIED"

@@ -203,63 +203,9 @@ def problem_kernel(
         for i in range(NROWS):
             g[r] = rows[i]
             r += 1
-    # obstacle clearance along each step: the segment p(s) -> p(s+1) (exactly the motion of
-    # eq. 3 between two samples) in the obstacle's frame, cut into M sub-steps of length h
-    # with signed distances f_0 .. f_M; one row per sub-step (docs/safety.md): the signed
-    # distance is 1-Lipschitz, so on [m, m+1] it is at least (f_m + f_m+1 - h) / 2, and for a
-    # convex obstacle also at least the neighbouring sub-steps' secants extended over it,
-    # f_m + min(0, f_m - f_m-1) and f_m+1 + min(0, f_m+1 - f_m+2) (exact when sliding along
-    # a face); the same bound as the certificate of ``swarmpc verify``
+    # obstacle clearance along each step (continuous, :func:`obstacle_clearance_rows`)
     for j in range(oc.shape[0]):
-        on = ocm[j, 0] > 0.5
-        convex = ocm[j, 2] > 0.5
-        ax = traj[DELAY, IX] - (ocv[j, 0] + DELAY * ocv[j, 3])
-        ay = traj[DELAY, IY] - (ocv[j, 1] + DELAY * ocv[j, 4])
-        az = traj[DELAY, IZ] - (ocv[j, 2] + DELAY * ocv[j, 5])
-        fw[0] = sdf_dispatch(kinds[j], ax, ay, az, oc[j, :])
-        for s in range(DELAY, Ns):
-            bx = traj[s + 1, IX] - (ocv[j, 0] + (s + 1) * ocv[j, 3])
-            by = traj[s + 1, IY] - (ocv[j, 1] + (s + 1) * ocv[j, 4])
-            bz = traj[s + 1, IZ] - (ocv[j, 2] + (s + 1) * ocv[j, 5])
-            dx = bx - ax
-            dy = by - ay
-            dz = bz - az
-            if M == 0:  # the paper's rows: clearance at the samples only
-                fw[1] = sdf_dispatch(kinds[j], bx, by, bz, oc[j, :])
-                g[r] = select(on, ocm[j, 1] - fw[1], -1.0)
-                r += 1
-            hs = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
-            h = hs / (M if M > 0 else 1)
-            if M > 0:
-                fw[M] = sdf_dispatch(kinds[j], bx, by, bz, oc[j, :])
-            # the whole step's Lipschitz bound; where it clears the requirement by
-            # COARSE_SLACK_M it is the row of every sub-step (never above the sub-step bounds,
-            # so never less safe than verify's), and the compiled path skips the sub-steps
-            coarse = 0.5 * (fw[0] + fw[M] - hs)
-            far = coarse >= ocm[j, 1] + COARSE_SLACK_M
-            if lazy_branches and far:
-                for _m in range(M):
-                    g[r] = select(on, ocm[j, 1] - coarse, -1.0)
-                    r += 1
-            else:
-                for m in range(1, M):
-                    t = m / M
-                    fw[m] = sdf_dispatch(kinds[j], ax + t * dx, ay + t * dy, az + t * dz, oc[j, :])
-                for m in range(M):
-                    lip = 0.5 * (fw[m] + fw[m + 1] - h)
-                    low = lip
-                    if m >= 1:
-                        low = fmax(low, fw[m] + fmin(0.0, fw[m] - fw[m - 1]))
-                    if m + 2 <= M:
-                        low = fmax(low, fw[m + 1] + fmin(0.0, fw[m + 1] - fw[m + 2]))
-                    g[r] = select(
-                        on, ocm[j, 1] - select(far, coarse, select(convex, low, lip)), -1.0
-                    )
-                    r += 1
-            fw[0] = fw[M]  # (M = 0: fw[0] is not read)
-            ax = bx
-            ay = by
-            az = bz
+        r = obstacle_clearance_rows(kinds[j], oc[j, :], ocm[j, :], ocv[j, :], traj, Ns, M, fw, g, r)
     for j in range(nbp.shape[0]):
         for s in range(DELAY, Ns):
             rx0 = traj[s, IX] - nbp[j, 3 * s]
@@ -280,6 +226,71 @@ def problem_kernel(
         g[r + 5] = traj[s, IZ] - wsb[5]
         r += 6
     return jxy, jz
+
+
+def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
+    """Clearance rows of one obstacle along every step from DELAY to ``Ns``, written to
+    ``g[r:]``; returns the next free row (one row per sub-step, ``max(M, 1)`` per step).
+
+    ``prm`` (8,) is the obstacle's parameter row, ``flags`` (3,) (on, required clearance,
+    convex), ``motion`` (6,) its displacement at time k and per step (m). The segment
+    p(s) -> p(s+1) (exactly the motion of eq. 3 between two samples) is taken in the
+    obstacle's frame and cut into M sub-steps of length h with signed distances f_0 .. f_M;
+    one row per sub-step (docs/safety.md): the signed distance is 1-Lipschitz, so on
+    [m, m+1] it is at least (f_m + f_m+1 - h) / 2, and for a convex obstacle also at least
+    the neighbouring sub-steps' secants extended over it, f_m + min(0, f_m - f_m-1) and
+    f_m+1 + min(0, f_m+1 - f_m+2) (exact when sliding along a face); the same bound as the
+    certificate of ``swarmpc verify``. A separate function so that the CasADi path traces it
+    once per obstacle kind and horizon (:func:`swarmpc.framework.problem.symbolic_problem`).
+    """
+    on = flags[0] > 0.5
+    convex = flags[2] > 0.5
+    ax = traj[DELAY, IX] - (motion[0] + DELAY * motion[3])
+    ay = traj[DELAY, IY] - (motion[1] + DELAY * motion[4])
+    az = traj[DELAY, IZ] - (motion[2] + DELAY * motion[5])
+    fw[0] = sdf_dispatch(kind, ax, ay, az, prm)
+    for s in range(DELAY, Ns):
+        bx = traj[s + 1, IX] - (motion[0] + (s + 1) * motion[3])
+        by = traj[s + 1, IY] - (motion[1] + (s + 1) * motion[4])
+        bz = traj[s + 1, IZ] - (motion[2] + (s + 1) * motion[5])
+        dx = bx - ax
+        dy = by - ay
+        dz = bz - az
+        if M == 0:  # the paper's rows: clearance at the samples only
+            fw[1] = sdf_dispatch(kind, bx, by, bz, prm)
+            g[r] = select(on, flags[1] - fw[1], -1.0)
+            r += 1
+        hs = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
+        h = hs / (M if M > 0 else 1)
+        if M > 0:
+            fw[M] = sdf_dispatch(kind, bx, by, bz, prm)
+        # the whole step's Lipschitz bound; where it clears the requirement by
+        # COARSE_SLACK_M it is the row of every sub-step (never above the sub-step bounds,
+        # so never less safe than verify's), and the compiled path skips the sub-steps
+        coarse = 0.5 * (fw[0] + fw[M] - hs)
+        far = coarse >= flags[1] + COARSE_SLACK_M
+        if lazy_branches and far:
+            for _m in range(M):
+                g[r] = select(on, flags[1] - coarse, -1.0)
+                r += 1
+        else:
+            for m in range(1, M):
+                t = m / M
+                fw[m] = sdf_dispatch(kind, ax + t * dx, ay + t * dy, az + t * dz, prm)
+            for m in range(M):
+                lip = 0.5 * (fw[m] + fw[m + 1] - h)
+                low = lip
+                if m >= 1:
+                    low = fmax(low, fw[m] + fmin(0.0, fw[m] - fw[m - 1]))
+                if m + 2 <= M:
+                    low = fmax(low, fw[m + 1] + fmin(0.0, fw[m + 1] - fw[m + 2]))
+                g[r] = select(on, flags[1] - select(far, coarse, select(convex, low, lip)), -1.0)
+                r += 1
+        fw[0] = fw[M]  # (M = 0: fw[0] is not read)
+        ax = bx
+        ay = by
+        az = bz
+    return r
 
 
 def decode(z, x0, ufix, free, Nm, mp, U, xw):

@@ -204,25 +204,30 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
     Parameters
     ----------
     verdicts
-        Per step, per UAV: None (the plan held every hard row), ``"manoeuvre:<name>"`` or
-        ``"uncertified"`` (:attr:`swarmpc.framework.uav_controller.UAVRecord.safety`).
+        Per step, per UAV: None (the plan held every hard row), ``"manoeuvre:<name>"``,
+        ``"uncertified"`` or ``"uncertified:committed"``
+        (:attr:`swarmpc.framework.uav_controller.UAVRecord.safety`).
 
     Returns
     -------
     dict
         ``{"uav_steps", "certified_as_planned", "manoeuvres", "uncertified",
-        "by_manoeuvre": {name: count}, "first_uncertified": {"k", "uav"} or None}``.
+        "uncertified_on_committed", "by_manoeuvre": {name: count},
+        "first_uncertified": {"k", "uav"} or None}``; ``uncertified`` counts every
+        uncertified step, ``uncertified_on_committed`` those of them that flew the rest of
+        the last certified trajectory (every row held over its remaining steps).
     """
     by: dict[str, int] = {}
-    n = planned = unc = 0
+    n = planned = unc = committed = 0
     first = None
     for k, row in enumerate(verdicts):
         for i, v in enumerate(row):
             n += 1
             if v is None:
                 planned += 1
-            elif v == "uncertified":
+            elif v.startswith("uncertified"):
                 unc += 1
+                committed += v == "uncertified:committed"
                 if first is None:
                     first = {"k": k, "uav": i}
             else:
@@ -233,6 +238,7 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
         "certified_as_planned": planned,
         "manoeuvres": int(sum(by.values())),
         "uncertified": unc,
+        "uncertified_on_committed": committed,
         "by_manoeuvre": dict(sorted(by.items())),
         "first_uncertified": first,
     }

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -92,6 +92,9 @@ def numba_kernels(
         g["wrap_angle"] = specialise(_k.wrap_angle, "numba")
         g["safe_inv"] = specialise(_k.safe_inv, "numba")
         g["segment_separation"] = specialise(_k.segment_separation, "numba")
+        g["obstacle_clearance_rows"] = specialise(
+            _k.obstacle_clearance_rows, "numba", g, inline="always"
+        )
         # inlined at numba-IR level into member_eval and the search loops: saves passing the
         # ~20 argument arrays per candidate (measured: 0.97 -> 0.69 us per evaluation)
         kern = specialise(_k.problem_kernel, "numba", g, inline="always")
@@ -542,6 +545,50 @@ class SymbolicProblem:
 _SYMBOLIC: dict[tuple, SymbolicProblem] = {}
 
 
+_CLEARANCE_FUNCTIONS: dict[tuple, Any] = {}
+
+
+def _traced_clearance_rows(
+    model_cls: type[MotionModel], kind_table: Sequence[type[Obstacle]], g_ns: dict[str, Any]
+) -> Callable[..., int]:
+    """The CasADi binding of :func:`swarmpc.framework.kernel.obstacle_clearance_rows`.
+
+    The kernel function is traced once on SX symbols per (model, obstacle kind, N_s, M) into
+    a ``casadi.Function``; each obstacle of a problem then calls it on its own symbols, which
+    CasADi expands in C++ into the same expression the kernel would have traced element by
+    element in Python (measured on a 64-obstacle forest structure: the trace went from
+    9-17 s to well under a second; the expression and its values are unchanged).
+    """
+    from swarmpc.framework.lazy import require
+
+    ca = require("casadi")
+    rows_fn = specialise(_k.obstacle_clearance_rows, "casadi", g_ns)
+    nx = len(model_cls.state_names)
+    width = Obstacle.PARAM_WIDTH
+
+    def bound(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
+        key = (model_cls, kind_table[kind], int(Ns), int(M))
+        with _LOCK:
+            fn = _CLEARANCE_FUNCTIONS.get(key)
+        if fn is None:
+            t_sym = ca.SX.sym("traj", Ns + 1, nx)
+            p_sym = ca.SX.sym("prm", width)
+            f_sym = ca.SX.sym("flags", 3)
+            m_sym = ca.SX.sym("motion", 6)
+            n = (Ns - model_cls.position_delay_steps) * max(M, 1)
+            out = ca.SX.zeros(max(n, 0), 1)
+            rows_fn(kind, p_sym, f_sym, m_sym, t_sym, Ns, M, [0.0] * (max(M, 1) + 1), out, 0)
+            fn = ca.Function("clearance_rows", [t_sym, p_sym, f_sym, m_sym], [out])
+            with _LOCK:
+                _CLEARANCE_FUNCTIONS[key] = fn
+        n = fn.size1_out(0)
+        if n:
+            g[r : r + n] = fn(traj, prm.T, flags.T, motion.T)
+        return r + n
+
+    return bound
+
+
 def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
     """The CasADi SX expression of ``problem``'s structure (cached per structure key).
 
@@ -562,6 +609,7 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
     g_ns["wrap_angle"] = specialise(_k.wrap_angle, "casadi")
     g_ns["safe_inv"] = specialise(_k.safe_inv, "casadi")
     g_ns["segment_separation"] = specialise(_k.segment_separation, "casadi")
+    g_ns["obstacle_clearance_rows"] = _traced_clearance_rows(model_cls, problem.kind_table, g_ns)
     kern = specialise(_k.problem_kernel, "casadi", g_ns)
 
     Np, Nm, nu, nx = problem.horizon, problem.control_horizon, problem.n_u, problem.n_x
@@ -591,11 +639,8 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         size = int(np.prod(shape))
         rows = shape[0] if len(shape) == 2 else size
         cols = shape[1] if len(shape) == 2 else 1
-        m = ca.SX.zeros(rows, cols)
-        for r in range(rows):
-            for c in range(cols):
-                m[r, c] = p[off + r * cols + c]
-        mats[name] = m
+        # row-major block of p (one reshape: no per-element SX indexing in Python)
+        mats[name] = ca.reshape(p[off : off + size], cols, rows).T
         off += size
     x = ca.SX.sym("u", Nm * len(free))
     U = ca.SX.zeros(Nm, nu)

@@ -39,7 +39,11 @@ class IpoptSolver(Solver):
     max_iter
         IPOPT iteration cap.
     max_wall_time
-        IPOPT wall-time cap per solve (s).
+        IPOPT wall-time cap per solve (s); default 60. ``max_iter`` is the cap that binds in
+        practice and it is deterministic; the wall-time cap is a safety net only, because a
+        solve that stops on it depends on the machine's speed and load (measured on the
+        6-UAV forest course with a 5 s cap: two runs of the same seed differed, min clearance
+        1.50 m in one and 1.58 m in the other).
     tol, constr_viol_tol
         IPOPT convergence and constraint tolerances (the reported feasibility uses the
         problem's shared tolerance).
@@ -71,7 +75,7 @@ class IpoptSolver(Solver):
     name: ClassVar[str] = "ipopt"
     preferred_decoupling: ClassVar[str] = "coupled"
     max_iter: int = 200
-    max_wall_time: float = 5.0
+    max_wall_time: float = 60.0
     tol: float = 1e-8
     constr_viol_tol: float = 1e-8
     warm_start_multipliers: bool = True
