@@ -122,6 +122,23 @@ def test_numba_and_casadi_agree(case, free):
         np.testing.assert_allclose(ev.rows, g, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize("case", ["clearance_rows", "sample_rows", "clearance_near_and_far"])
+def test_traced_clearance_blocks_equal_the_element_wise_trace(case):
+    """IPOPT's expression of the clearance rows (one CasADi Function per obstacle kind and
+    horizon, called per obstacle) is the kernel traced element by element: same values."""
+    rng = np.random.default_rng(7)
+    p = make_problem(rng, **CASES[case])
+    fast, slow = symbolic_problem(p), symbolic_problem(p, traced_blocks=False)
+    args = [fast.x, fast.p]
+    F = casadi.Function("F", args, [fast.f, fast.g])
+    G = casadi.Function("G", [slow.x, slow.p], [slow.f, slow.g])
+    for _ in range(5):
+        x = p.free_part(p.decode(rng.uniform(size=p.n_free)))
+        (f1, g1), (f2, g2) = F(x, p.parameter_vector()), G(x, p.parameter_vector())
+        assert float(f1) == pytest.approx(float(f2), rel=1e-12)
+        np.testing.assert_allclose(np.array(g1).ravel(), np.array(g2).ravel(), rtol=0, atol=1e-12)
+
+
 def test_tracking_cost_against_hand_computation():
     rng = np.random.default_rng(3)
     p = make_problem(rng)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from swarmpc.framework.metrics import safety_layer_counts
+from swarmpc.framework.problem import MPCProblem
 from swarmpc.framework.results import write_results
 from swarmpc.framework.scenario import scenario_from_dict
 from swarmpc.framework.simulator import simulate
@@ -266,6 +267,56 @@ def test_safety_layer_replaces_an_uncertified_plan_by_a_certified_manoeuvre():
     assert ctrl_off.step(0, x0, ref).safety is None
 
 
+def test_a_failed_solve_that_leaves_a_braking_plan_is_replaced_by_a_cheaper_manoeuvre():
+    """A solver that gives up (success False) on a brake from 12 to 8 m/s behind a slot that
+    flies on at 12 m/s: the brake holds every row, but holding the speed costs less, so the
+    layer applies it and says so; the same brake from a solve that succeeded is kept."""
+    from swarmpc.framework.protocols import SolveResult
+
+    class Brakes:
+        name = "brakes"
+        preferred_decoupling = "coupled"
+
+        def __init__(self, success):
+            self.success = success
+
+        def solve(self, problem, warm_start, rng):
+            U = problem.hold_plan()
+            U[:, 0] = 8.0  # brake to 8 m/s (the bottom of the first speed box), hold the rest
+            ev = problem.evaluate(U)
+            return SolveResult(
+                x=problem.free_part(U),
+                U=U,
+                fun=ev.cost,
+                fun_xy=ev.cost_xy,
+                fun_z=ev.cost_z,
+                violation=ev.violation,
+                feasible=ev.feasible,
+                success=self.success,
+                status="ok" if self.success else "gave_up",
+                message="",
+                nit=0,
+                nfev=1,
+                wall_time=0.0,
+                trajectory=ev.trajectory,
+            )
+
+    sc = course([], n=1)
+    x0 = np.array([0.0, 0.0, 12.0, 0.0, 12.0, 0.0])
+    for success, expected in ((False, "cheaper:"), (True, None)):
+        ctrl = UAVController(
+            uav_id=0, model=sc.model, obstacles=[], settings=sc.mpc, solver=Brakes(success), dt=0.5
+        )
+        ref = np.array([[0.0, 6.0 * s, 12.0, 0.0] for s in range(ctrl.max_horizon + 1)])
+        rec = ctrl.step(0, x0, ref)
+        assert rec.feasible
+        if expected is None:
+            assert rec.safety is None and rec.control[0] < 12.0 - 1.0
+        else:
+            assert rec.safety is not None and rec.safety.startswith(expected)
+            assert rec.control[0] >= 12.0 - 1e-9  # it keeps (or gains) speed
+
+
 def _full_problem(ctrl, x0, ref):
     seen = []
     ctrl.problem_hook = lambda p, meta: seen.append(p)
@@ -280,13 +331,14 @@ def test_safety_layer_counts():
         [None, "manoeuvre:brake"],
         ["uncertified", None],
         [None, "manoeuvre:brake"],
-        ["uncertified:committed", None],
+        ["uncertified:committed", "cheaper:v_cmd=hold"],
     ]
     c = safety_layer_counts(verdicts)
     assert c == {
         "uav_steps": 8,
-        "certified_as_planned": 4,
+        "certified_as_planned": 3,
         "manoeuvres": 2,
+        "cheaper_manoeuvres": 1,
         "uncertified": 2,
         "uncertified_on_committed": 1,
         "by_manoeuvre": {"brake": 2},
@@ -327,6 +379,9 @@ def test_an_uncertified_step_flies_the_rest_of_the_last_certified_trajectory(mon
     monkeypatch.setattr(
         ctrl, "_safety_layer", lambda problem, plan, ev, k, repair=None: (plan, ev, "uncertified")
     )
+    # the least-violating plan breaks an obstacle row at step 4 (3 steps clear): the 9 or 8
+    # certified steps left are the longer clear way
+    monkeypatch.setattr(MPCProblem, "clear_steps", lambda self, ev: 3)
     x, rec = x0, rec0
     for k in (1, 2):
         x = sc.model.step_batch(x, rec.control, sc.dt)
@@ -334,7 +389,12 @@ def test_an_uncertified_step_flies_the_rest_of_the_last_certified_trajectory(mon
         assert rec.safety == "uncertified:committed" and not rec.feasible
         assert rec.violation <= sc.mpc.feasibility_tolerance  # every row holds on the rest
         np.testing.assert_allclose(rec.trajectory, rec0.trajectory[k:], rtol=0, atol=1e-9)
+    # a rival that stays clear over all 10 steps is preferred to the 7 steps left
+    monkeypatch.setattr(MPCProblem, "clear_steps", lambda self, ev: 10)
+    x = sc.model.step_batch(x, rec.control, sc.dt)
+    assert ctrl.step(3, x, _diagonal_reference(x0, 3, rows)).safety == "uncertified"
     # with nothing certified before, the least-violating plan is applied as before
+    monkeypatch.setattr(MPCProblem, "clear_steps", lambda self, ev: 0)
     ctrl.reset()
     rec = ctrl.step(1, x, _diagonal_reference(x0, 1, rows))
     assert rec.safety == "uncertified" and not rec.feasible

@@ -94,7 +94,9 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
         )
     sl = summary.get("safety_layer") or {}
     layer = (
-        f"safety layer: {sl.get('manoeuvres', 0)} manoeuvres, "
+        f"safety layer: {sl.get('manoeuvres', 0)} manoeuvres"
+        + (f" (+{sl['cheaper_manoeuvres']} cheaper)" if sl.get("cheaper_manoeuvres") else "")
+        + ", "
         f"{sl.get('uncertified', 0)} uncertified steps"
         + (
             f" ({sl['uncertified_on_committed']} on the last certified trajectory)"

@@ -205,26 +205,30 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
     ----------
     verdicts
         Per step, per UAV: None (the plan held every hard row), ``"manoeuvre:<name>"``,
-        ``"uncertified"`` or ``"uncertified:committed"``
+        ``"cheaper:<name>"``, ``"uncertified"`` or ``"uncertified:committed"``
         (:attr:`swarmpc.framework.uav_controller.UAVRecord.safety`).
 
     Returns
     -------
     dict
-        ``{"uav_steps", "certified_as_planned", "manoeuvres", "uncertified",
-        "uncertified_on_committed", "by_manoeuvre": {name: count},
-        "first_uncertified": {"k", "uav"} or None}``; ``uncertified`` counts every
-        uncertified step, ``uncertified_on_committed`` those of them that flew the rest of
-        the last certified trajectory (every row held over its remaining steps).
+        ``{"uav_steps", "certified_as_planned", "manoeuvres", "cheaper_manoeuvres",
+        "uncertified", "uncertified_on_committed", "by_manoeuvre": {name: count},
+        "first_uncertified": {"k", "uav"} or None}``. ``manoeuvres`` counts the plans that
+        broke a row and were replaced (``by_manoeuvre`` by name); ``cheaper_manoeuvres`` the
+        certified plans of a failed solve that a cheaper manoeuvre replaced; ``uncertified``
+        every uncertified step, and ``uncertified_on_committed`` those of them that flew the
+        rest of the last certified trajectory (every row held over its remaining steps).
     """
     by: dict[str, int] = {}
-    n = planned = unc = committed = 0
+    n = planned = unc = committed = cheaper = 0
     first = None
     for k, row in enumerate(verdicts):
         for i, v in enumerate(row):
             n += 1
             if v is None:
                 planned += 1
+            elif v.startswith("cheaper:"):
+                cheaper += 1
             elif v.startswith("uncertified"):
                 unc += 1
                 committed += v == "uncertified:committed"
@@ -237,6 +241,7 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
         "uav_steps": n,
         "certified_as_planned": planned,
         "manoeuvres": int(sum(by.values())),
+        "cheaper_manoeuvres": cheaper,
         "uncertified": unc,
         "uncertified_on_committed": committed,
         "by_manoeuvre": dict(sorted(by.items())),

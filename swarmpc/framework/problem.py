@@ -435,6 +435,13 @@ class MPCProblem:
             key += [-float(first), float(np.sum(ev.rows[sel]))]
         return tuple(key)
 
+    def clear_steps(self, ev: Evaluation) -> int:
+        """Steps from the start over which every obstacle, workspace and separation row of
+        ``ev`` holds (groups 0 and 1 of :attr:`ROW_GROUPS`; eq. 5 rows are not counted):
+        the first violated step minus one, ``N_s`` when none is violated."""
+        key = self.hazard_key(ev)
+        return min(int(-key[0]), int(-key[2]), self.safety_horizon + 1) - 1
+
     def full_controls(self, x: np.ndarray) -> np.ndarray:
         """Control sequence (N_m, n_u) from free decision variables ``x`` (n_free,)."""
         U = self.ufix.copy()
@@ -589,15 +596,25 @@ def _traced_clearance_rows(
     return bound
 
 
-def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
+def symbolic_problem(problem: MPCProblem, *, traced_blocks: bool = True) -> SymbolicProblem:
     """The CasADi SX expression of ``problem``'s structure (cached per structure key).
 
     The same kernel source as the numeric path, evaluated on SX symbols; every number that
     changes from one time step to the next is a parameter.
+
+    Parameters
+    ----------
+    problem
+        The problem whose structure is traced.
+    traced_blocks
+        True (default): each obstacle's clearance rows come from one ``casadi.Function``
+        traced once per obstacle kind and horizon (:func:`_traced_clearance_rows`). False:
+        the whole kernel is traced element by element in Python (the same expression, built
+        again and not cached; for tests and ``benchmarks/ipopt_build.py``).
     """
     key = problem.structure_key()
     with _LOCK:
-        if key in _SYMBOLIC:
+        if traced_blocks and key in _SYMBOLIC:
             return _SYMBOLIC[key]
     from swarmpc.framework.lazy import require
 
@@ -609,7 +626,11 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
     g_ns["wrap_angle"] = specialise(_k.wrap_angle, "casadi")
     g_ns["safe_inv"] = specialise(_k.safe_inv, "casadi")
     g_ns["segment_separation"] = specialise(_k.segment_separation, "casadi")
-    g_ns["obstacle_clearance_rows"] = _traced_clearance_rows(model_cls, problem.kind_table, g_ns)
+    g_ns["obstacle_clearance_rows"] = (
+        _traced_clearance_rows(model_cls, problem.kind_table, g_ns)
+        if traced_blocks
+        else specialise(_k.obstacle_clearance_rows, "casadi", dict(g_ns))
+    )
     kern = specialise(_k.problem_kernel, "casadi", g_ns)
 
     Np, Nm, nu, nx = problem.horizon, problem.control_horizon, problem.n_u, problem.n_x
@@ -677,8 +698,9 @@ def symbolic_problem(problem: MPCProblem) -> SymbolicProblem:
         [0.0] * (max(M, 1) + 1),
     )
     sym = SymbolicProblem(x=x, p=p, f=jxy + jz, f_xy=jxy, f_z=jz, g=g, n_rows=problem.n_rows)
-    with _LOCK:
-        _SYMBOLIC[key] = sym
+    if traced_blocks:
+        with _LOCK:
+            _SYMBOLIC[key] = sym
     return sym
 
 

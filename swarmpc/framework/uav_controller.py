@@ -110,6 +110,8 @@ class UAVRecord:
         The safety layer's verdict (docs/safety.md): None when the plan of the fallback
         chain holds every hard row over the safety horizon (certified); ``"manoeuvre:<name>"``
         when it did not and the certified manoeuvre ``<name>`` of the library replaced it;
+        ``"cheaper:<name>"`` when it did, but came from a failed solve and the manoeuvre
+        ``<name>`` was cheaper;
         ``"uncertified"`` when no candidate holds every row (the safest by
         :meth:`MPCProblem.hazard_key` is applied and a warning logged);
         ``"uncertified:committed"`` when none does but every row still holds on the rest of
@@ -677,15 +679,21 @@ class UAVController:
         full = self._problem(base, free=tuple(range(self.model.n_u)), ufix=plan, tag=(i, "eval"))
         plan, ev, fallback = self._fallback(full, plan, warm, x0, results)
         safety = None
-        if not ev.feasible and self.settings.safety_layer == "manoeuvres":
+        # the layer also runs when a solve failed (a subproblem found no feasible plan, or
+        # the plan is a fallback of the chain): a cheaper certified manoeuvre then replaces
+        # the plan (measured on the paper run: a failed xy search left braking plans whose
+        # cost grew from 34 to 668 in 4 s while "hold, climb" cost 40)
+        if self.settings.safety_layer == "manoeuvres" and (
+            not ev.feasible or fallback is not None or not all(r.success for r in results)
+        ):
 
             def repair(U: np.ndarray) -> SolveResult:
                 pr = self._problem(base, free=tuple(range(self.model.n_u)), ufix=U, tag=(i, "xyz"))
                 return self._call_solver(pr, U, rng, k, self._repair_solver())
 
-            plan, ev, safety = self._safety_layer(full, plan, ev, k, repair)
+            plan, ev, safety = self._safety_layer(full, plan, ev, k, repair, fallback is None)
             if safety == "uncertified":
-                committed = self._committed_remainder(base, k)
+                committed = self._committed_remainder(base, k, full.clear_steps(ev))
                 if committed is not None:
                     plan, ev = committed
                     safety = "uncertified:committed"
@@ -751,8 +759,16 @@ class UAVController:
         ev: Evaluation,
         k: int,
         repair: Callable[[np.ndarray], SolveResult] | None = None,
-    ) -> tuple[np.ndarray, Evaluation, str]:
+        own_answer: bool = False,
+    ) -> tuple[np.ndarray, Evaluation, str | None]:
         """Replace a plan that breaks a hard row by the best certified manoeuvre.
+
+        A ``plan`` that holds every row (after a failed solve: a subproblem found no feasible
+        plan, or the plan is a fallback of the chain) competes with the manoeuvres on cost: it
+        is kept, with verdict None, when none is cheaper, else the cheapest replaces it with
+        verdict ``"cheaper:<name>"`` when ``plan`` is the solver's own answer (``own_answer``:
+        a cost improvement, counted apart from the safety layer's manoeuvres) and
+        ``"manoeuvre:<name>"`` when it is a fallback of the chain (the answer broke a row).
 
         Candidates (:meth:`manoeuvres`): every combination of "bottom of the admissible
         box", "hold" and "top of the box" per control (for the paper's model: brake / keep /
@@ -769,7 +785,9 @@ class UAVController:
         group the first violation furthest ahead, then the least violation), and the verdict
         is ``"uncertified"``.
         """
-        best: tuple[np.ndarray, Evaluation, str] | None = None
+        best: tuple[np.ndarray, Evaluation, str | None] | None = (
+            (plan, ev, None) if ev.feasible else None
+        )
 
         def worse(a: Evaluation, b: Evaluation) -> bool:
             # obstacles first, then separation, then model rows; per group the later first
@@ -777,11 +795,14 @@ class UAVController:
             return problem.hazard_key(a) > problem.hazard_key(b)
 
         least = (plan, ev, "uncertified")
+        # replacing the solver's own answer that holds every row is a cost improvement, not a
+        # safety event (a fallback of the chain means the answer broke a row)
+        tag = "cheaper" if ev.feasible and own_answer else "manoeuvre"
         for name, U in self.manoeuvres(problem, k):
             e = problem.evaluate(U)
             if e.feasible:
                 if best is None or e.cost < best[1].cost:
-                    best = (U, e, f"manoeuvre:{name}")
+                    best = (U, e, f"{tag}:{name}")
             elif worse(least[1], e):
                 least = (U, e, "uncertified")
         if best is None and repair is not None:
@@ -806,8 +827,11 @@ class UAVController:
             out.append(np.asarray(cont(traj[s], U[nm - 1], traj[npred - 1], problem.mp), float))
         return np.array(out, dtype=float).reshape(-1, problem.n_u)
 
-    def _committed_remainder(self, base: dict, k: int) -> tuple[np.ndarray, Evaluation] | None:
-        """The rest of the last certified trajectory, when every hard row still holds on it.
+    def _committed_remainder(
+        self, base: dict, k: int, rival_clear_steps: int = 0
+    ) -> tuple[np.ndarray, Evaluation] | None:
+        """The rest of the last certified trajectory, when every hard row still holds on it
+        and it stays clear at least as long as the plan it would replace.
 
         The controls of the last certified plan (:meth:`_step_controls`) from sample ``k``
         on, checked by the same kernel (eq. 5, clearance and separation along every step,
@@ -815,15 +839,19 @@ class UAVController:
         left of its safety horizon. The documented last resort of the safety layer
         (docs/safety.md) before a plan that breaks a row: the UAV keeps flying the trajectory
         it last certified, which is still clear over every one of those steps, and re-plans
-        at the next sample. Returns (plan (N_m, n_u), its evaluation over the remaining
-        steps) or None (none stored, none left, or a row of it no longer holds).
+        at the next sample. It is taken only when its remaining steps are at least
+        ``rival_clear_steps``, the steps over which the least-violating candidate keeps every
+        obstacle, workspace and separation row (:meth:`MPCProblem.clear_steps`): a remainder
+        that runs out sooner than a candidate that stays clear longer would only postpone the
+        turn away. Returns (plan (N_m, n_u), its evaluation over the remaining steps) or None
+        (none stored, too few steps left, or a row of it no longer holds).
         """
         if self._committed is None:
             return None
         k0, C = self._committed
         lag = k - k0
         n = len(C) - lag
-        if lag <= 0 or n < 1:
+        if lag <= 0 or n < max(1, int(rival_clear_steps)):
             return None
         rem = np.ascontiguousarray(C[lag:])
         ref = np.vstack(
