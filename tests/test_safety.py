@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from swarmpc.framework.metrics import safety_layer_counts
-from swarmpc.framework.problem import MPCProblem
 from swarmpc.framework.results import write_results
 from swarmpc.framework.scenario import scenario_from_dict
 from swarmpc.framework.simulator import simulate
@@ -331,73 +330,18 @@ def test_safety_layer_counts():
         [None, "manoeuvre:brake"],
         ["uncertified", None],
         [None, "manoeuvre:brake"],
-        ["uncertified:committed", "cheaper:v_cmd=hold"],
+        [None, "cheaper:v_cmd=hold"],
     ]
     c = safety_layer_counts(verdicts)
     assert c == {
         "uav_steps": 8,
-        "certified_as_planned": 3,
+        "certified_as_planned": 4,
         "manoeuvres": 2,
         "cheaper_manoeuvres": 1,
-        "uncertified": 2,
-        "uncertified_on_committed": 1,
+        "uncertified": 1,
         "by_manoeuvre": {"brake": 2},
         "first_uncertified": {"k": 1, "uav": 0},
     }
-
-
-def _diagonal_reference(x0, k, rows, dt=0.5):
-    # a slot 30 deg to the right of the UAV's heading, at 12 m/s: the plan turns
-    d = np.array([math.sin(math.radians(30.0)), math.cos(math.radians(30.0))])
-    return np.array(
-        [[*(x0[:2] + 12.0 * dt * (k + s) * d), x0[4], math.radians(30.0)] for s in range(rows)]
-    )
-
-
-def test_an_uncertified_step_flies_the_rest_of_the_last_certified_trajectory(monkeypatch):
-    """When no candidate of the safety layer holds every row, the UAV flies on along the
-    trajectory it certified at the previous sample, whose rows still hold over the steps left
-    of it. The controls of every step (eq. 9 over N_p, then the turning continuation)
-    reproduce that trajectory exactly; the step is counted uncertified, not feasible."""
-    sc = course([], n=1)
-    box = Box(name="block", x=-25.0, y=40.0, half_width_x=10.0, half_width_y=10.0, z_max=25.0)
-    ctrl = UAVController(
-        uav_id=0, model=sc.model, obstacles=[box], settings=sc.mpc, solver=APCMPIO(), dt=sc.dt
-    )
-    x0 = np.array([0.0, 0.0, 12.0, 0.0, 12.0, 0.0])
-    rows = ctrl.max_horizon + 1
-    rec0 = ctrl.step(0, x0, _diagonal_reference(x0, 0, rows))
-    assert rec0.safety is None and rec0.feasible
-    assert len(rec0.trajectory) == sc.mpc.safety_horizon + 1
-    assert abs(rec0.trajectory[-1, 3] - rec0.trajectory[-2, 3]) > 1e-3  # still turning
-
-    def nothing_holds(problem, plan, warm, x0, results):
-        ev = problem.evaluate(plan)
-        return plan, dataclasses.replace(ev, feasible=False, violation=1.0), "least_violation"
-
-    monkeypatch.setattr(ctrl, "_fallback", nothing_holds)
-    monkeypatch.setattr(
-        ctrl, "_safety_layer", lambda problem, plan, ev, k, repair=None: (plan, ev, "uncertified")
-    )
-    # the least-violating plan breaks an obstacle row at step 4 (3 steps clear): the 9 or 8
-    # certified steps left are the longer clear way
-    monkeypatch.setattr(MPCProblem, "clear_steps", lambda self, ev: 3)
-    x, rec = x0, rec0
-    for k in (1, 2):
-        x = sc.model.step_batch(x, rec.control, sc.dt)
-        rec = ctrl.step(k, x, _diagonal_reference(x0, k, rows))
-        assert rec.safety == "uncertified:committed" and not rec.feasible
-        assert rec.violation <= sc.mpc.feasibility_tolerance  # every row holds on the rest
-        np.testing.assert_allclose(rec.trajectory, rec0.trajectory[k:], rtol=0, atol=1e-9)
-    # a rival that stays clear over all 10 steps is preferred to the 7 steps left
-    monkeypatch.setattr(MPCProblem, "clear_steps", lambda self, ev: 10)
-    x = sc.model.step_batch(x, rec.control, sc.dt)
-    assert ctrl.step(3, x, _diagonal_reference(x0, 3, rows)).safety == "uncertified"
-    # with nothing certified before, the least-violating plan is applied as before
-    monkeypatch.setattr(MPCProblem, "clear_steps", lambda self, ev: 0)
-    ctrl.reset()
-    rec = ctrl.step(1, x, _diagonal_reference(x0, 1, rows))
-    assert rec.safety == "uncertified" and not rec.feasible
 
 
 @pytest.mark.parametrize("key,value", [("safety_horizon", -1), ("clearance_substeps", -1)])

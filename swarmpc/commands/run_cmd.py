@@ -98,11 +98,6 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
         + (f" (+{sl['cheaper_manoeuvres']} cheaper)" if sl.get("cheaper_manoeuvres") else "")
         + ", "
         f"{sl.get('uncertified', 0)} uncertified steps"
-        + (
-            f" ({sl['uncertified_on_committed']} on the last certified trajectory)"
-            if sl.get("uncertified_on_committed")
-            else ""
-        )
     )
     verdict = (
         "CERTIFIED"

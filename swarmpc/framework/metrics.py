@@ -205,22 +205,20 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
     ----------
     verdicts
         Per step, per UAV: None (the plan held every hard row), ``"manoeuvre:<name>"``,
-        ``"cheaper:<name>"``, ``"uncertified"`` or ``"uncertified:committed"``
+        ``"cheaper:<name>"`` or ``"uncertified"``
         (:attr:`swarmpc.framework.uav_controller.UAVRecord.safety`).
 
     Returns
     -------
     dict
         ``{"uav_steps", "certified_as_planned", "manoeuvres", "cheaper_manoeuvres",
-        "uncertified", "uncertified_on_committed", "by_manoeuvre": {name: count},
+        "uncertified", "by_manoeuvre": {name: count},
         "first_uncertified": {"k", "uav"} or None}``. ``manoeuvres`` counts the plans that
         broke a row and were replaced (``by_manoeuvre`` by name); ``cheaper_manoeuvres`` the
-        certified plans of a failed solve that a cheaper manoeuvre replaced; ``uncertified``
-        every uncertified step, and ``uncertified_on_committed`` those of them that flew the
-        rest of the last certified trajectory (every row held over its remaining steps).
+        certified plans of a failed solve that a cheaper manoeuvre replaced.
     """
     by: dict[str, int] = {}
-    n = planned = unc = committed = cheaper = 0
+    n = planned = unc = cheaper = 0
     first = None
     for k, row in enumerate(verdicts):
         for i, v in enumerate(row):
@@ -229,9 +227,8 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
                 planned += 1
             elif v.startswith("cheaper:"):
                 cheaper += 1
-            elif v.startswith("uncertified"):
+            elif v == "uncertified":
                 unc += 1
-                committed += v == "uncertified:committed"
                 if first is None:
                     first = {"k": k, "uav": i}
             else:
@@ -243,7 +240,6 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
         "manoeuvres": int(sum(by.values())),
         "cheaper_manoeuvres": cheaper,
         "uncertified": unc,
-        "uncertified_on_committed": committed,
         "by_manoeuvre": dict(sorted(by.items())),
         "first_uncertified": first,
     }

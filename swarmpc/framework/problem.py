@@ -435,13 +435,6 @@ class MPCProblem:
             key += [-float(first), float(np.sum(ev.rows[sel]))]
         return tuple(key)
 
-    def clear_steps(self, ev: Evaluation) -> int:
-        """Steps from the start over which every obstacle, workspace and separation row of
-        ``ev`` holds (groups 0 and 1 of :attr:`ROW_GROUPS`; eq. 5 rows are not counted):
-        the first violated step minus one, ``N_s`` when none is violated."""
-        key = self.hazard_key(ev)
-        return min(int(-key[0]), int(-key[2]), self.safety_horizon + 1) - 1
-
     def full_controls(self, x: np.ndarray) -> np.ndarray:
         """Control sequence (N_m, n_u) from free decision variables ``x`` (n_free,)."""
         U = self.ufix.copy()

@@ -64,7 +64,6 @@ from swarmpc.framework.errors import (
     PluginError,
     SolverError,
 )
-from swarmpc.framework.mathops import specialise
 from swarmpc.framework.priority import horizon_for, priority_order, threat_level
 from swarmpc.framework.problem import Evaluation, MPCProblem
 from swarmpc.framework.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
@@ -113,10 +112,7 @@ class UAVRecord:
         ``"cheaper:<name>"`` when it did, but came from a failed solve and the manoeuvre
         ``<name>`` was cheaper;
         ``"uncertified"`` when no candidate holds every row (the safest by
-        :meth:`MPCProblem.hazard_key` is applied and a warning logged);
-        ``"uncertified:committed"`` when none does but every row still holds on the rest of
-        the last certified trajectory, which is then flown (``feasible`` is False: its rows
-        hold over the steps left of it, not over the whole safety horizon).
+        :meth:`MPCProblem.hazard_key` is applied and a warning logged).
     """
 
     control: np.ndarray
@@ -361,7 +357,6 @@ class UAVController:
         self.uav_id = _check_index(uav_id, "uav_id", 0)
         self.workspace = workspace if workspace is not None else UNBOUNDED
         self.model = model
-        self._continuation = specialise(type(model).continuation, "numpy")
         self.problem_hook = problem_hook
         self.obstacles = tuple(obstacles)
         self.settings = settings
@@ -384,8 +379,6 @@ class UAVController:
         self._prev_plan: np.ndarray | None = None
         #: the last plan that held every hard row, and the sample it was made at
         self._certified: tuple[int, np.ndarray] | None = None
-        #: (k, per-step controls over the safety horizon) of the last certified plan
-        self._committed: tuple[int, np.ndarray] | None = None
         self._decision: tuple[bytes, list[Activation], int] | None = None
         self._obs_params = (
             np.array([o.parameter_row() for o in self.obstacles])
@@ -421,7 +414,6 @@ class UAVController:
         """Forget the previous plan (start of a new run)."""
         self._prev_plan = None
         self._certified = None
-        self._committed = None
         self._decision = None
 
     # --- shared information ------------------------------------------------------------
@@ -693,33 +685,17 @@ class UAVController:
 
             plan, ev, safety = self._safety_layer(full, plan, ev, k, repair, fallback is None)
             if safety == "uncertified":
-                committed = self._committed_remainder(base, k, full.clear_steps(ev))
-                if committed is not None:
-                    plan, ev = committed
-                    safety = "uncertified:committed"
-                    log.warning(
-                        "k=%d uav=%d: no plan holds every hard row over the safety horizon; "
-                        "following the last certified trajectory (%d steps left, every row "
-                        "holds over them)",
-                        k,
-                        i,
-                        len(ev.trajectory) - 1,
-                    )
-                else:
-                    log.warning(
-                        "k=%d uav=%d: no plan holds every hard row over the safety horizon "
-                        "(least violation %.3g applied)",
-                        k,
-                        i,
-                        ev.violation,
-                    )
-        if ev.feasible and safety != "uncertified:committed":
+                log.warning(
+                    "k=%d uav=%d: no plan holds every hard row over the safety horizon "
+                    "(least violation %.3g applied)",
+                    k,
+                    i,
+                    ev.violation,
+                )
+        if ev.feasible:
             self._certified = (k, plan)
-            self._committed = (k, self._step_controls(full, plan, ev.trajectory))
         failed = [str(r.status) for r in results if not r.success]
-        if safety == "uncertified:committed":
-            status = failed[0] if failed else "infeasible"
-        elif ev.feasible:
+        if ev.feasible:
             status = "ok" if not failed else f"recovered:{failed[0]}"
         else:
             status = failed[0] if failed else "infeasible"
@@ -744,7 +720,7 @@ class UAVController:
             active=active,
             cost=ev.cost,
             violation=ev.violation,
-            feasible=ev.feasible and safety != "uncertified:committed",
+            feasible=ev.feasible,
             status=status,
             fallback=fallback,
             solve_time=solve_time,
@@ -814,59 +790,6 @@ class UAVController:
                 elif worse(least[1], e):
                     least = (np.array(res.U, dtype=float), e, "uncertified")
         return best if best is not None else least
-
-    def _step_controls(self, problem: MPCProblem, U: np.ndarray, traj: np.ndarray) -> np.ndarray:
-        """The control of every step of the safety horizon that the kernel applies to ``U``:
-        eq. 9 over N_p (step s uses ``U[min(s, N_m - 1)]``), then the model's continuation
-        (docs/safety.md), shape (N_s, n_u). Applied one after the other from the state the
-        plan started at, they reproduce ``traj`` (eq. 3 is deterministic)."""
-        nm, npred = problem.control_horizon, problem.horizon
-        out = [U[min(s, nm - 1)] for s in range(npred)]
-        cont = self._continuation
-        for s in range(npred, problem.safety_horizon):
-            out.append(np.asarray(cont(traj[s], U[nm - 1], traj[npred - 1], problem.mp), float))
-        return np.array(out, dtype=float).reshape(-1, problem.n_u)
-
-    def _committed_remainder(
-        self, base: dict, k: int, rival_clear_steps: int = 0
-    ) -> tuple[np.ndarray, Evaluation] | None:
-        """The rest of the last certified trajectory, when every hard row still holds on it
-        and it stays clear at least as long as the plan it would replace.
-
-        The controls of the last certified plan (:meth:`_step_controls`) from sample ``k``
-        on, checked by the same kernel (eq. 5, clearance and separation along every step,
-        workspace) against this step's obstacles and neighbour plans, over the steps that are
-        left of its safety horizon. The documented last resort of the safety layer
-        (docs/safety.md) before a plan that breaks a row: the UAV keeps flying the trajectory
-        it last certified, which is still clear over every one of those steps, and re-plans
-        at the next sample. It is taken only when its remaining steps are at least
-        ``rival_clear_steps``, the steps over which the least-violating candidate keeps every
-        obstacle, workspace and separation row (:meth:`MPCProblem.clear_steps`): a remainder
-        that runs out sooner than a candidate that stays clear longer would only postpone the
-        turn away. Returns (plan (N_m, n_u), its evaluation over the remaining steps) or None
-        (none stored, too few steps left, or a row of it no longer holds).
-        """
-        if self._committed is None:
-            return None
-        k0, C = self._committed
-        lag = k - k0
-        n = len(C) - lag
-        if lag <= 0 or n < max(1, int(rival_clear_steps)):
-            return None
-        rem = np.ascontiguousarray(C[lag:])
-        ref = np.vstack(
-            [base["ref"], np.repeat(base["ref"][-1:], max(n + 1 - len(base["ref"]), 0), 0)]
-        )
-        sub = dict(base, horizon=n, safety_horizon=n, ref=ref[: n + 1])
-        if base["nb"] is not None:
-            sub["nb"] = np.asarray(base["nb"])[:, : n + 1]
-        pr = self._problem(sub, free=tuple(range(self.model.n_u)), ufix=rem, tag=None, nm=n)
-        ev = pr.evaluate(rem)
-        if not ev.feasible:
-            return None
-        nm = self.settings.control_horizon
-        plan = np.vstack([rem, np.repeat(rem[-1:], max(nm - n, 0), 0)])[:nm]
-        return plan, ev
 
     def manoeuvres(self, problem: MPCProblem, k: int) -> list[tuple[str, np.ndarray]]:
         """The manoeuvre library at sample ``k`` for ``problem`` (all controls free).
@@ -1154,14 +1077,14 @@ class UAVController:
             out[t + 1] = x[[ix, iy, iz]]
         return out
 
-    def _problem(self, base: dict, free, ufix, tag, nm: int | None = None) -> MPCProblem:
+    def _problem(self, base: dict, free, ufix, tag) -> MPCProblem:
         p = MPCProblem(
             model=self.model,
             dt=self.dt,
             x0=base["x0"],
             ref=base["ref"],
             horizon=base["horizon"],
-            control_horizon=self.settings.control_horizon if nm is None else nm,
+            control_horizon=self.settings.control_horizon,
             free=free,
             ufix=ufix,
             weights=self.weights,
