@@ -208,16 +208,13 @@ class SemiDecoupledModel(MotionModel):
         psi_c - psi and z_c - z). Holding the absolute commands (eq. 9) would end every turn
         and level every climb off within a few samples.
 
-        The held commands are clipped so that the continuation itself keeps Table 5: the speed
-        command into [v_min, v_max] (the bottom of eq. 5's box lies below v_min when the UAV
-        is faster than v_min, and held for ever it would take v below v_min: every braking
-        plan would break eq. 5 in its continuation), and the altitude offset z_c - z into
-        [lambda_min, lambda_max] beta_z / beta_lambda (the vertical speed it settles at).
-        With tau <= beta_v and tau <= beta_lambda (the paper's values) v and lambda then converge
-        monotonically to values inside the bounds."""
-        v_c = fmin(fmax(u_last[0], mp[5]), mp[6])
-        dz = fmin(fmax(u_last[2] - x_last[4], mp[10] * mp[3] / mp[4]), mp[11] * mp[3] / mp[4])
-        return (v_c, x[3] + (u_last[1] - x_last[3]), x[4] + dz)
+        The held speed command is not clipped to [v_min, v_max]: a plan that ends on a speed
+        command below v_min (the bottom of eq. 5's box when v > v_min) breaks eq. 5 in its
+        continuation, which keeps the UAVs from braking to v_min in front of obstacles. Tried
+        and measured (docs/safety.md): clipping it made such plans feasible and turned a
+        certified flight among unlimited-height trees into a protection-zone intrusion.
+        """
+        return (u_last[0], x[3] + (u_last[1] - x_last[3]), x[4] + (u_last[2] - x_last[4]))
 
     @staticmethod
     def constraint_rows(x, xn, u, mp):
