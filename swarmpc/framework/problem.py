@@ -556,8 +556,9 @@ def _traced_clearance_rows(
     The kernel function is traced once on SX symbols per (model, obstacle kind, N_s, M) into
     a ``casadi.Function``; each obstacle of a problem then calls it on its own symbols, which
     CasADi expands in C++ into the same expression the kernel would have traced element by
-    element in Python (measured on a 64-obstacle forest structure: the trace went from
-    9-17 s to well under a second; the expression and its values are unchanged).
+    element in Python (measured on a 64-obstacle forest structure: the whole trace went from
+    9-17 s to 1.2 s; ``benchmarks/ipopt_build.py``; the expression and its values are
+    unchanged).
     """
     from swarmpc.framework.lazy import require
 
