@@ -217,35 +217,40 @@ def test_a_ground_that_the_reference_passes_below(tmp_path):
 # --- the safety layer --------------------------------------------------------------------------
 
 
+def _plugin_result(problem, U, *, success):
+    """A plugin solver's answer ``U`` with its evaluation (status "gave_up" when it failed)."""
+    from swarmpc.framework.protocols import SolveResult
+
+    ev = problem.evaluate(U)
+    return SolveResult(
+        x=problem.free_part(U),
+        U=U,
+        fun=ev.cost,
+        fun_xy=ev.cost_xy,
+        fun_z=ev.cost_z,
+        violation=ev.violation,
+        feasible=ev.feasible,
+        success=success,
+        status="ok" if success else "gave_up",
+        message="",
+        nit=0,
+        nfev=1,
+        wall_time=0.0,
+        trajectory=ev.trajectory,
+    )
+
+
 def test_safety_layer_replaces_an_uncertified_plan_by_a_certified_manoeuvre():
     """A plugin that returns a plan flying into a block 55 m ahead (4.6 s at 12 m/s, within
     the 5 s safety horizon): the layer applies a certified manoeuvre of the library and says
     which."""
-    from swarmpc.framework.protocols import SolveResult
 
     class StraightOn:
         name = "straight_on"
         preferred_decoupling = "coupled"
 
         def solve(self, problem, warm_start, rng):
-            U = problem.hold_plan()
-            ev = problem.evaluate(U)
-            return SolveResult(
-                x=problem.free_part(U),
-                U=U,
-                fun=ev.cost,
-                fun_xy=ev.cost_xy,
-                fun_z=ev.cost_z,
-                violation=ev.violation,
-                feasible=ev.feasible,
-                success=True,
-                status="ok",
-                message="",
-                nit=0,
-                nfev=1,
-                wall_time=0.0,
-                trajectory=ev.trajectory,
-            )
+            return _plugin_result(problem, problem.hold_plan(), success=True)
 
     box = Box(name="block", x=0.0, y=60.0, half_width_x=30.0, half_width_y=5.0, z_max=25.0)
     sc = course([], n=1)
@@ -270,7 +275,6 @@ def test_a_failed_solve_that_leaves_a_braking_plan_is_replaced_by_a_cheaper_mano
     """A solver that gives up (success False) on a brake from 12 to 8 m/s behind a slot that
     flies on at 12 m/s: the brake holds every row, but holding the speed costs less, so the
     layer applies it and says so; the same brake from a solve that succeeded is kept."""
-    from swarmpc.framework.protocols import SolveResult
 
     class Brakes:
         name = "brakes"
@@ -282,23 +286,7 @@ def test_a_failed_solve_that_leaves_a_braking_plan_is_replaced_by_a_cheaper_mano
         def solve(self, problem, warm_start, rng):
             U = problem.hold_plan()
             U[:, 0] = 8.0  # brake to 8 m/s (the bottom of the first speed box), hold the rest
-            ev = problem.evaluate(U)
-            return SolveResult(
-                x=problem.free_part(U),
-                U=U,
-                fun=ev.cost,
-                fun_xy=ev.cost_xy,
-                fun_z=ev.cost_z,
-                violation=ev.violation,
-                feasible=ev.feasible,
-                success=self.success,
-                status="ok" if self.success else "gave_up",
-                message="",
-                nit=0,
-                nfev=1,
-                wall_time=0.0,
-                trajectory=ev.trajectory,
-            )
+            return _plugin_result(problem, U, success=self.success)
 
     sc = course([], n=1)
     x0 = np.array([0.0, 0.0, 12.0, 0.0, 12.0, 0.0])
