@@ -217,40 +217,35 @@ def test_a_ground_that_the_reference_passes_below(tmp_path):
 # --- the safety layer --------------------------------------------------------------------------
 
 
-def _plugin_result(problem, U, *, success):
-    """A plugin solver's answer ``U`` with its evaluation (status "gave_up" when it failed)."""
-    from swarmpc.framework.protocols import SolveResult
-
-    ev = problem.evaluate(U)
-    return SolveResult(
-        x=problem.free_part(U),
-        U=U,
-        fun=ev.cost,
-        fun_xy=ev.cost_xy,
-        fun_z=ev.cost_z,
-        violation=ev.violation,
-        feasible=ev.feasible,
-        success=success,
-        status="ok" if success else "gave_up",
-        message="",
-        nit=0,
-        nfev=1,
-        wall_time=0.0,
-        trajectory=ev.trajectory,
-    )
-
-
 def test_safety_layer_replaces_an_uncertified_plan_by_a_certified_manoeuvre():
     """A plugin that returns a plan flying into a block 55 m ahead (4.6 s at 12 m/s, within
     the 5 s safety horizon): the layer applies a certified manoeuvre of the library and says
     which."""
+    from swarmpc.framework.protocols import SolveResult
 
     class StraightOn:
         name = "straight_on"
         preferred_decoupling = "coupled"
 
         def solve(self, problem, warm_start, rng):
-            return _plugin_result(problem, problem.hold_plan(), success=True)
+            U = problem.hold_plan()
+            ev = problem.evaluate(U)
+            return SolveResult(
+                x=problem.free_part(U),
+                U=U,
+                fun=ev.cost,
+                fun_xy=ev.cost_xy,
+                fun_z=ev.cost_z,
+                violation=ev.violation,
+                feasible=ev.feasible,
+                success=True,
+                status="ok",
+                message="",
+                nit=0,
+                nfev=1,
+                wall_time=0.0,
+                trajectory=ev.trajectory,
+            )
 
     box = Box(name="block", x=0.0, y=60.0, half_width_x=30.0, half_width_y=5.0, z_max=25.0)
     sc = course([], n=1)
@@ -271,39 +266,6 @@ def test_safety_layer_replaces_an_uncertified_plan_by_a_certified_manoeuvre():
     assert ctrl_off.step(0, x0, ref).safety is None
 
 
-def test_a_failed_solve_that_leaves_a_braking_plan_is_replaced_by_a_cheaper_manoeuvre():
-    """A solver that gives up (success False) on a brake from 12 to 8 m/s behind a slot that
-    flies on at 12 m/s: the brake holds every row, but holding the speed costs less, so the
-    layer applies it and says so; the same brake from a solve that succeeded is kept."""
-
-    class Brakes:
-        name = "brakes"
-        preferred_decoupling = "coupled"
-
-        def __init__(self, success):
-            self.success = success
-
-        def solve(self, problem, warm_start, rng):
-            U = problem.hold_plan()
-            U[:, 0] = 8.0  # brake to 8 m/s (the bottom of the first speed box), hold the rest
-            return _plugin_result(problem, U, success=self.success)
-
-    sc = course([], n=1)
-    x0 = np.array([0.0, 0.0, 12.0, 0.0, 12.0, 0.0])
-    for success, expected in ((False, "cheaper:"), (True, None)):
-        ctrl = UAVController(
-            uav_id=0, model=sc.model, obstacles=[], settings=sc.mpc, solver=Brakes(success), dt=0.5
-        )
-        ref = np.array([[0.0, 6.0 * s, 12.0, 0.0] for s in range(ctrl.max_horizon + 1)])
-        rec = ctrl.step(0, x0, ref)
-        assert rec.feasible
-        if expected is None:
-            assert rec.safety is None and rec.control[0] < 12.0 - 1.0
-        else:
-            assert rec.safety is not None and rec.safety.startswith(expected)
-            assert rec.control[0] >= 12.0 - 1e-9  # it keeps (or gains) speed
-
-
 def _full_problem(ctrl, x0, ref):
     seen = []
     ctrl.problem_hook = lambda p, meta: seen.append(p)
@@ -314,18 +276,12 @@ def _full_problem(ctrl, x0, ref):
 
 
 def test_safety_layer_counts():
-    verdicts = [
-        [None, "manoeuvre:brake"],
-        ["uncertified", None],
-        [None, "manoeuvre:brake"],
-        [None, "cheaper:v_cmd=hold"],
-    ]
+    verdicts = [[None, "manoeuvre:brake"], ["uncertified", None], [None, "manoeuvre:brake"]]
     c = safety_layer_counts(verdicts)
     assert c == {
-        "uav_steps": 8,
-        "certified_as_planned": 4,
+        "uav_steps": 6,
+        "certified_as_planned": 3,
         "manoeuvres": 2,
-        "cheaper_manoeuvres": 1,
         "uncertified": 1,
         "by_manoeuvre": {"brake": 2},
         "first_uncertified": {"k": 1, "uav": 0},

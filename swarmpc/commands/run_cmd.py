@@ -94,9 +94,7 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
         )
     sl = summary.get("safety_layer") or {}
     layer = (
-        f"safety layer: {sl.get('manoeuvres', 0)} manoeuvres"
-        + (f" (+{sl['cheaper_manoeuvres']} cheaper)" if sl.get("cheaper_manoeuvres") else "")
-        + ", "
+        f"safety layer: {sl.get('manoeuvres', 0)} manoeuvres, "
         f"{sl.get('uncertified', 0)} uncertified steps"
     )
     verdict = (

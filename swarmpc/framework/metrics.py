@@ -204,29 +204,23 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
     Parameters
     ----------
     verdicts
-        Per step, per UAV: None (the plan held every hard row), ``"manoeuvre:<name>"``,
-        ``"cheaper:<name>"`` or ``"uncertified"``
-        (:attr:`swarmpc.framework.uav_controller.UAVRecord.safety`).
+        Per step, per UAV: None (the plan held every hard row), ``"manoeuvre:<name>"`` or
+        ``"uncertified"`` (:attr:`swarmpc.framework.uav_controller.UAVRecord.safety`).
 
     Returns
     -------
     dict
-        ``{"uav_steps", "certified_as_planned", "manoeuvres", "cheaper_manoeuvres",
-        "uncertified", "by_manoeuvre": {name: count},
-        "first_uncertified": {"k", "uav"} or None}``. ``manoeuvres`` counts the plans that
-        broke a row and were replaced (``by_manoeuvre`` by name); ``cheaper_manoeuvres`` the
-        certified plans of a failed solve that a cheaper manoeuvre replaced.
+        ``{"uav_steps", "certified_as_planned", "manoeuvres", "uncertified",
+        "by_manoeuvre": {name: count}, "first_uncertified": {"k", "uav"} or None}``.
     """
     by: dict[str, int] = {}
-    n = planned = unc = cheaper = 0
+    n = planned = unc = 0
     first = None
     for k, row in enumerate(verdicts):
         for i, v in enumerate(row):
             n += 1
             if v is None:
                 planned += 1
-            elif v.startswith("cheaper:"):
-                cheaper += 1
             elif v == "uncertified":
                 unc += 1
                 if first is None:
@@ -238,7 +232,6 @@ def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, A
         "uav_steps": n,
         "certified_as_planned": planned,
         "manoeuvres": int(sum(by.values())),
-        "cheaper_manoeuvres": cheaper,
         "uncertified": unc,
         "by_manoeuvre": dict(sorted(by.items())),
         "first_uncertified": first,

@@ -40,7 +40,7 @@ class RunResult:
         Per step and UAV (lists of lists of str / None).
     safety
         The safety layer's verdict per step and UAV (:attr:`UAVRecord.safety`: None,
-        ``"manoeuvre:<name>"``, ``"cheaper:<name>"`` or ``"uncertified"``).
+        ``"manoeuvre:<name>"`` or ``"uncertified"``).
     active
         Active obstacle terms per step and UAV: list of lists of (name, mode).
     steps_done

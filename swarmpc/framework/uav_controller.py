@@ -109,8 +109,6 @@ class UAVRecord:
         The safety layer's verdict (docs/safety.md): None when the plan of the fallback
         chain holds every hard row over the safety horizon (certified); ``"manoeuvre:<name>"``
         when it did not and the certified manoeuvre ``<name>`` of the library replaced it;
-        ``"cheaper:<name>"`` when it did, but came from a failed solve and the manoeuvre
-        ``<name>`` was cheaper;
         ``"uncertified"`` when no candidate holds every row (the safest by
         :meth:`MPCProblem.hazard_key` is applied and a warning logged).
     """
@@ -671,19 +669,13 @@ class UAVController:
         full = self._problem(base, free=tuple(range(self.model.n_u)), ufix=plan, tag=(i, "eval"))
         plan, ev, fallback = self._fallback(full, plan, warm, x0, results)
         safety = None
-        # the layer also runs when a solve failed (a subproblem found no feasible plan, or
-        # the plan is a fallback of the chain): a cheaper certified manoeuvre then replaces
-        # the plan (measured on the paper run: a failed xy search left braking plans whose
-        # cost grew from 34 to 668 in 4 s while "hold, climb" cost 40)
-        if self.settings.safety_layer == "manoeuvres" and (
-            not ev.feasible or fallback is not None or not all(r.success for r in results)
-        ):
+        if not ev.feasible and self.settings.safety_layer == "manoeuvres":
 
             def repair(U: np.ndarray) -> SolveResult:
                 pr = self._problem(base, free=tuple(range(self.model.n_u)), ufix=U, tag=(i, "xyz"))
                 return self._call_solver(pr, U, rng, k, self._repair_solver())
 
-            plan, ev, safety = self._safety_layer(full, plan, ev, k, repair, fallback is None)
+            plan, ev, safety = self._safety_layer(full, plan, ev, k, repair)
             if safety == "uncertified":
                 log.warning(
                     "k=%d uav=%d: no plan holds every hard row over the safety horizon "
@@ -735,16 +727,8 @@ class UAVController:
         ev: Evaluation,
         k: int,
         repair: Callable[[np.ndarray], SolveResult] | None = None,
-        own_answer: bool = False,
-    ) -> tuple[np.ndarray, Evaluation, str | None]:
+    ) -> tuple[np.ndarray, Evaluation, str]:
         """Replace a plan that breaks a hard row by the best certified manoeuvre.
-
-        A ``plan`` that holds every row (after a failed solve: a subproblem found no feasible
-        plan, or the plan is a fallback of the chain) competes with the manoeuvres on cost: it
-        is kept, with verdict None, when none is cheaper, else the cheapest replaces it with
-        verdict ``"cheaper:<name>"`` when ``plan`` is the solver's own answer (``own_answer``:
-        a cost improvement, counted apart from the safety layer's manoeuvres) and
-        ``"manoeuvre:<name>"`` when it is a fallback of the chain (the answer broke a row).
 
         Candidates (:meth:`manoeuvres`): every combination of "bottom of the admissible
         box", "hold" and "top of the box" per control (for the paper's model: brake / keep /
@@ -761,9 +745,7 @@ class UAVController:
         group the first violation furthest ahead, then the least violation), and the verdict
         is ``"uncertified"``.
         """
-        best: tuple[np.ndarray, Evaluation, str | None] | None = (
-            (plan, ev, None) if ev.feasible else None
-        )
+        best: tuple[np.ndarray, Evaluation, str] | None = None
 
         def worse(a: Evaluation, b: Evaluation) -> bool:
             # obstacles first, then separation, then model rows; per group the later first
@@ -771,14 +753,11 @@ class UAVController:
             return problem.hazard_key(a) > problem.hazard_key(b)
 
         least = (plan, ev, "uncertified")
-        # replacing the solver's own answer that holds every row is a cost improvement, not a
-        # safety event (a fallback of the chain means the answer broke a row)
-        tag = "cheaper" if ev.feasible and own_answer else "manoeuvre"
         for name, U in self.manoeuvres(problem, k):
             e = problem.evaluate(U)
             if e.feasible:
                 if best is None or e.cost < best[1].cost:
-                    best = (U, e, f"{tag}:{name}")
+                    best = (U, e, f"manoeuvre:{name}")
             elif worse(least[1], e):
                 least = (U, e, "uncertified")
         if best is None and repair is not None:
