@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     print("rows  obstacles  trace blocks (s)  trace element-wise (s)  nlpsol (s)")
     for sp in chosen:
         t0 = time.perf_counter()
-        slow = symbolic_problem(sp, traced_blocks=False)
+        symbolic_problem(sp, traced_blocks=False)  # built and dropped: not cached
         t_slow = time.perf_counter() - t0
         t0 = time.perf_counter()
         fast = symbolic_problem(sp)
@@ -56,7 +56,6 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         ca.nlpsol("s", "ipopt", {"x": fast.x, "p": fast.p, "f": fast.f, "g": fast.g}, opts)
         t_nlp = time.perf_counter() - t0
-        del slow
         rows.append((t_fast, t_slow, t_nlp))
         n_obs = len(sp.clearance_kinds)
         print(f"{sp.n_rows:5d} {n_obs:9d} {t_fast:17.2f} {t_slow:23.2f} {t_nlp:11.2f}")

@@ -623,7 +623,7 @@ def symbolic_problem(problem: MPCProblem, *, traced_blocks: bool = True) -> Symb
     g_ns["obstacle_clearance_rows"] = (
         _traced_clearance_rows(model_cls, problem.kind_table, g_ns)
         if traced_blocks
-        else specialise(_k.obstacle_clearance_rows, "casadi", dict(g_ns))
+        else specialise(_k.obstacle_clearance_rows, "casadi", g_ns)
     )
     kern = specialise(_k.problem_kernel, "casadi", g_ns)
 
