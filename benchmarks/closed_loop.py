@@ -10,17 +10,20 @@
    (numba compilation, solver construction), reported apart as ``one_time_s``.
 2. ``scaling``: generated scenarios (``swarmpc scenario generate``, seed 1, ``M = min(N / 10, 20)``
    obstacles) for N = 6, 12, 25, 50, 100, 200: the wall time of each of the first
-   ``--steps`` closed-loop steps (median and spread), and per UAV.
+   ``--steps`` closed-loop steps (median and spread), and per UAV, for each of the
+   ``--modes`` (``coordination:workers``, default ``sequential:1``; e.g.
+   ``sequential:1,synchronous:2`` measures ``mpc.coordination = "synchronous"`` on two threads
+   beside the paper's sequential order in the same run, with the ratio to the first mode).
 
 Usage::
 
     python benchmarks/closed_loop.py [--json FILE] [--sizes 6,12,25] [--steps 6] [--plot PNG]
-        [--startup-runs 3] [--skip-startup] [--skip-paper]
+        [--startup-runs 3] [--skip-startup] [--skip-paper] [--modes sequential:1,synchronous:2]
 
 ``--json FILE`` writes ``{"startup": {"cold_s": [...], "warm_s": [...], "cold_median_s",
 "warm_median_s", "ratio"}, "paper": {"solver", "sim_s", "wall_s", "realtime_factor",
 "one_time_s", "solve_time_median_ms"}, "scaling": [{"n_uav", "step_wall_median_s",
-"step_wall_p90_s", "per_uav_ms"}, ...]}``.
+"step_wall_p90_s", "per_uav_ms", "coordination", "workers", "ratio_to_first_mode"}, ...]}``.
 """
 
 from __future__ import annotations
@@ -100,13 +103,15 @@ def _paper(solver: str) -> dict:
     }
 
 
-def _scaling(n: int, steps: int, solver: str) -> dict:
+def _scaling(n: int, steps: int, solver: str, coordination: str, workers: int) -> dict:
     from swarmpc.framework.generator import generate_scenario
     from swarmpc.framework.scenario import scenario_from_dict
     from swarmpc.framework.simulator import simulate
 
     # M = N / 10 obstacles, at most 20 (the generator's gap rule limits the density)
-    sc = scenario_from_dict(generate_scenario(n, min(n // 10, 20), seed=1))
+    doc = generate_scenario(n, min(n // 10, 20), seed=1)
+    doc["mpc"]["coordination"] = coordination
+    sc = scenario_from_dict(doc)
     stamps: list[float] = []
 
     def on_step(k: int, _res) -> None:
@@ -115,7 +120,7 @@ def _scaling(n: int, steps: int, solver: str) -> dict:
             raise KeyboardInterrupt  # simulate returns the completed steps
 
     start = time.perf_counter()
-    simulate(sc, solver_name=solver, on_step=on_step)
+    simulate(sc, solver_name=solver, on_step=on_step, workers=workers)
     walls = np.diff([start, *stamps])[1:]  # drop step 0 (new structures compile there)
     med = float(np.median(walls))
     return {
@@ -125,6 +130,8 @@ def _scaling(n: int, steps: int, solver: str) -> dict:
         "step_wall_p90_s": float(np.percentile(walls, 90)),
         "step_wall_min_s": float(walls.min()),
         "per_uav_ms": 1e3 * med / n,
+        "coordination": coordination,
+        "workers": workers,
     }
 
 
@@ -137,6 +144,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plot", default=None, help="write the per-UAV cost plot (PNG) here")
     ap.add_argument("--skip-paper", action="store_true")
     ap.add_argument("--skip-startup", action="store_true")
+    ap.add_argument(
+        "--modes",
+        default="sequential:1",
+        help="comma-separated coordination:workers pairs for the scaling table",
+    )
     ap.add_argument("--startup-runs", type=int, default=3, help="cold / warm process pairs")
     args = ap.parse_args(argv)
     out: dict = {}
@@ -159,15 +171,24 @@ def main(argv: list[str] | None = None) -> int:
             f"solve per UAV-step median {p['solve_time_median_ms']:.1f} ms"
         )
     out["scaling"] = []
-    print(f"{'N':>5s} {'step median s':>14s} {'p90 s':>8s} {'per UAV ms':>11s}")
+    modes = [(c.strip(), int(w)) for c, w in (m.split(":") for m in args.modes.split(","))]
+    print(
+        f"{'N':>5s} {'coordination':>13s} {'workers':>7s} {'step median s':>14s} {'p90 s':>8s} "
+        f"{'per UAV ms':>11s} {'ratio':>6s}"
+    )
     for n in [int(s) for s in args.sizes.split(",") if s.strip()]:
-        r = _scaling(n, max(args.steps, 2), args.solver)
-        out["scaling"].append(r)
-        print(
-            f"{n:5d} {r['step_wall_median_s']:14.3f} {r['step_wall_p90_s']:8.3f} "
-            f"{r['per_uav_ms']:11.2f}"
-        )
-        sys.stdout.flush()
+        first = None
+        for coordination, workers in modes:
+            r = _scaling(n, max(args.steps, 2), args.solver, coordination, workers)
+            first = r["step_wall_median_s"] if first is None else first
+            r["ratio_to_first_mode"] = r["step_wall_median_s"] / first
+            out["scaling"].append(r)
+            print(
+                f"{n:5d} {coordination:>13s} {workers:7d} {r['step_wall_median_s']:14.3f} "
+                f"{r['step_wall_p90_s']:8.3f} {r['per_uav_ms']:11.2f} "
+                f"{r['ratio_to_first_mode']:6.2f}"
+            )
+            sys.stdout.flush()
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(out, fh, indent=2)
@@ -177,22 +198,30 @@ def main(argv: list[str] | None = None) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        ns = [r["n_uav"] for r in out["scaling"]]
         fig, ax = plt.subplots(figsize=(5, 3.5))
-        ax.plot(ns, [r["per_uav_ms"] for r in out["scaling"]], "o-", label="per UAV (ms)")
-        ax.plot(
-            ns,
-            [1e3 * r["step_wall_median_s"] for r in out["scaling"]],
-            "s--",
-            label="whole step (ms)",
-        )
+        for coordination, workers in modes:
+            rows = [
+                r
+                for r in out["scaling"]
+                if (r["coordination"], r["workers"]) == (coordination, workers)
+            ]
+            ns = [r["n_uav"] for r in rows]
+            tag = f"{coordination}, {workers} worker{'s' if workers > 1 else ''}"
+            line = ax.plot(ns, [r["per_uav_ms"] for r in rows], "o-", label=f"per UAV ({tag})")
+            ax.plot(
+                ns,
+                [1e3 * r["step_wall_median_s"] for r in rows],
+                "s--",
+                color=line[0].get_color(),
+                label=f"whole step ({tag})",
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("swarm size N")
         ax.set_ylabel("wall time per closed-loop step (ms)")
         ax.set_title(f"closed-loop cost per step ({args.solver})")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(args.plot, dpi=120)
     return 0

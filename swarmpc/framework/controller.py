@@ -16,6 +16,11 @@ its random draws are seeded by (seed, k, uav), so the result is identical for an
 horizon switch of eq. 23, problem assembly, solve and the fallback chain) is
 :class:`~swarmpc.framework.uav_controller.UAVController`'s; a distributed stack runs the same
 controllers, one per node. No global state, no printing.
+
+``mpc.coordination = "synchronous"`` replaces the priority order within a step: every UAV
+solves against the plans of the previous sample, the higher-priority ones kept the one-step
+stale-plan margin away (docs/safety.md, "Synchronous coordination"), so all UAVs of a step
+form one wave.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.faults import Channel, FaultSettings, held_margin
+from swarmpc.framework.faults import Channel, FaultSettings, MarginRule, held_margin
 from swarmpc.framework.problem import MPCProblem
 from swarmpc.framework.protocols import MotionModel, Obstacle, Solver
 from swarmpc.framework.settings import MPCSettings
@@ -128,6 +133,23 @@ class SwarmController:
         self.true_model = model
         if self.faults is not None:  # with noise: tightened model and R^p (faults.py)
             self.model, self.settings = self.faults.controller_view(model, settings, self.dt)
+        #: ``mpc.coordination = "synchronous"``: the one-step stale-plan margin rule
+        self.sync_margins: MarginRule | None = None
+        if settings.coordination == "synchronous":
+            if self.faults is not None:
+                raise ConfigurationError(
+                    'is "synchronous", which is not combined with [faults] (the faulty '
+                    "channel delays the plans itself; use sequential)",
+                    "mpc.coordination",
+                )
+            if getattr(model, "velocity_change_bounds", None) is None:
+                name = getattr(model, "name", type(model).__name__)
+                raise ConfigurationError(
+                    f'is "synchronous", which needs the one-step stale-plan bound of the model '
+                    f"(velocity_change_bounds); model {name!r} has none: use sequential",
+                    "mpc.coordination",
+                )
+            self.sync_margins = FaultSettings().margin_rule(model, self.dt)
         self._uavs: dict[int, UAVController] = {}
         #: the plans of the last step (sample k), for the lower-priority separation rows
         self._last_plans: dict[int, NeighbourPlan] = {}
@@ -202,6 +224,8 @@ class SwarmController:
         ]
         ranks = agree_priorities(claims)
         deps, below = self._dependencies(states, ranks, ctrls[0] if ctrls else None)
+        if self.sync_margins is not None and self._last_plans:
+            return self._step_synchronous(k, states, reference, ranks, deps, below, ctrls)
         # the previous step's plans of the lower-priority neighbours: hard separation rows
         # only (mpc.lower_priority_rows, docs/safety.md), so that a lower-priority UAV can
         # keep its shifted plan whatever the higher-priority one decides now
@@ -219,16 +243,58 @@ class SwarmController:
 
         for w in range(max(wave.values(), default=-1) + 1):
             members = [i for i in ranks if wave[i] == w]
-            if self.workers > 1 and len(members) > 1:
-                if self._pool is None:
-                    self._pool = ThreadPoolExecutor(max_workers=self.workers)
-                recs = list(self._pool.map(solve, members))
-            else:
-                recs = [solve(i) for i in members]
+            recs = self._solve_all(solve, members)
             for i, rec in zip(members, recs, strict=True):
                 records[i] = rec
                 plans[i] = ctrls[i].neighbour_plan(rec)
         self._last_plans = {i: dataclasses.replace(p, k=k) for i, p in plans.items()}
+        return records  # type: ignore[return-value]
+
+    def _solve_all(self, solve: Callable[[int], UAVRecord], members: list[int]) -> list[UAVRecord]:
+        """``solve`` for every UAV of ``members`` (independent of each other), in order, on
+        ``workers`` threads when there are more than one (identical results)."""
+        if self.workers > 1 and len(members) > 1:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=self.workers)
+            return list(self._pool.map(solve, members))
+        return [solve(i) for i in members]
+
+    def _step_synchronous(
+        self,
+        k: int,
+        states: np.ndarray,
+        reference: np.ndarray,
+        ranks: dict[int, int],
+        deps: dict[int, list[int]],
+        below: dict[int, list[int]],
+        ctrls: list[UAVController],
+    ) -> list[UAVRecord]:
+        """One step of ``mpc.coordination = "synchronous"`` (:class:`MPCSettings`): every UAV
+        against the plans of sample k - 1, all UAVs independent (one wave)."""
+        rule = self.sync_margins
+        last = self._last_plans
+        lower = self.settings.lower_priority_rows
+
+        def received(j: int, rank: int) -> NeighbourPlan:
+            plan = dataclasses.replace(last[j], priority=ranks[j])
+            if ranks[j] > rank:  # a lower-priority plan: hard rows only, 2 R^p
+                return plan
+            age = k - int(plan.k)  # type: ignore[arg-type]
+            return dataclasses.replace(plan, margin=rule.margin(plan.positions, age))  # type: ignore[union-attr]
+
+        def solve(i: int) -> UAVRecord:
+            near = [j for j in deps[i] + (below[i] if lower else []) if j in last]
+            nbs = [received(j, ranks[i]) for j in near]
+            return ctrls[i].step(k, states[i], reference[i], nbs, priority=ranks[i])
+
+        members = list(ranks)
+        recs = self._solve_all(solve, members)
+        records: list[UAVRecord | None] = [None] * len(states)
+        plans: dict[int, NeighbourPlan] = {}
+        for i, rec in zip(members, recs, strict=True):
+            records[i] = rec
+            plans[i] = dataclasses.replace(ctrls[i].neighbour_plan(rec), k=k)
+        self._last_plans = plans
         return records  # type: ignore[return-value]
 
     def _step_with_faults(

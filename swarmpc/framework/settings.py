@@ -135,6 +135,18 @@ class MPCSettings:
         changed) its fixed altitude commands can break eq. 5's rate rows, which no xy control
         can repair, and the xy search then has no feasible candidate at all. False: the shifted
         plan as it is (the paper's wording).
+    coordination
+        ``"sequential"`` (default, the paper's reading): the UAVs of a step solve in priority
+        order, each against the plans the higher-priority UAVs made at this step.
+        ``"synchronous"``: every UAV solves at the same time against the plans all the others
+        broadcast at the previous sample, shifted by one step, as a distributed swarm does;
+        the higher-priority plans are kept the one-step stale-plan margin of
+        :class:`swarmpc.framework.faults.MarginRule` away (eq. 3's reachable deviation since
+        then, 1.56 m plus the plan's own deviation from its constant-velocity continuation
+        for the paper's model), so the separation rows stay sound. The UAVs of a step are
+        independent, so ``--workers`` threads solve them in parallel with identical results.
+        The first step (no plan broadcast yet) is sequential. Not combined with ``[faults]``
+        (whose channel delays the plans itself).
     """
 
     horizon_long: int = 6
@@ -171,6 +183,7 @@ class MPCSettings:
     lower_priority_rows: bool = True
     safety_repair_solver: str = "apcmpio"
     warm_start_projection: bool = True
+    coordination: Literal["sequential", "synchronous"] = "sequential"
 
     def __post_init__(self) -> None:
         def positive_int(name: str) -> None:
@@ -237,6 +250,7 @@ class MPCSettings:
             "detection_rule": ("avoidance_term_on", "within_distance"),
             "intrusion_rule": ("no_growth", "strict"),
             "safety_layer": ("manoeuvres", "off"),
+            "coordination": ("sequential", "synchronous"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
