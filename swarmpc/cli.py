@@ -154,6 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
     sa.add_argument(
         "--duration", type=float, default=None, help="seconds flown (default: the whole course)"
     )
+    sa.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario value of every course (repeatable)",
+    )
     sa.add_argument("--workers", type=int, default=None, help="local worker processes (>= 1)")
     sa.add_argument("--scheduler", default=None, help="Dask scheduler address, or 'local'")
     sa.add_argument("--out", default="validation/safety", help="report directory")

@@ -344,6 +344,11 @@ def test_accepted_seeds_skip_refused_courses():
         (["--uavs", "0"], "--uavs: must be an integer in [1, 200], got 0"),
         (["--obstacles", "3"], "--obstacles: applies to the family 'field' only"),
         (["--workers", "0"], "--workers: must be an integer >= 1, got 0"),
+        (
+            ["--families", "forest", "--seeds", "1", "--set", "mpc.coordination=parallel"],
+            "--set: mpc.coordination: must be one of 'sequential', 'synchronous', got 'parallel'",
+        ),
+        (["--families", "forest", "--seeds", "1", "--set", "mpc.horizon_shrt=3"], "--set: "),
     ],
 )
 def test_bad_options_exit_2_with_one_line(argv, expected, capsys, tmp_path):
@@ -425,3 +430,23 @@ def test_safety_layer_triggers_are_counted_per_flight():
     assert lines[-1][col] == "1.5 / 0.5"
     row = sweeps._formation_row({"formed": [], "formation_gaps": []})
     assert row["formation_verdict"] == "regained"
+
+
+def test_set_changes_every_course_and_is_quoted_in_the_report(tmp_path):
+    (tmp_path / "in").mkdir()
+    (tmp_path / "in" / "tiny.toml").write_text(TINY_COURSE, encoding="utf-8")
+    out = tmp_path / "out"
+    argv = ["sweep", "safety", "--courses", str(tmp_path / "in"), "--solvers", "apcmpio",
+            "--set", "mpc.coordination=synchronous", "--set", "mpc.horizon_short=5",
+            "--duration", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads((out / "safety.json").read_text(encoding="utf-8"))
+    assert "--set mpc.coordination=synchronous --set mpc.horizon_short=5" in doc["command"]
+    run = out / "runs" / "tiny" / "apcmpio" / "seed-7"
+    from swarmpc.framework.scenario import load_scenario
+
+    flown = load_scenario(run / "scenario.toml")
+    assert flown.mpc.coordination == "synchronous" and flown.mpc.horizon_short == 5
+    # the seeded families take the same overrides
+    case = SafetyCase("forest", 2, 3.0, overrides=("mpc.coordination=synchronous",))
+    assert case.scenario(accepted_seeds(case, 1)[0][0]).mpc.coordination == "synchronous"

@@ -17,7 +17,8 @@ obstacles and ``[scenario] seed`` by every solver and certified the same way; th
 rows are keyed by the file's stem (``family`` = the stem, runs in
 ``DIR/runs/<stem>/<solver>/seed-<seed>``). ``--families``, ``--seeds``, ``--first-seed``,
 ``--uavs`` and ``--obstacles`` do not apply to course files and are refused with it;
-``--duration`` flies the first S seconds of every course.
+``--duration`` flies the first S seconds of every course; ``--set KEY=VALUE`` (repeatable,
+as for ``swarmpc run``) changes every course, e.g. ``--set mpc.coordination=synchronous``.
 
 Errors a user can cause (unknown family or solver, bad numbers, a course kind the loader does
 not know, a course file that is missing or does not load) raise ``ConfigurationError`` /
@@ -99,6 +100,8 @@ def command_line(args: argparse.Namespace, out: Path) -> str:
         parts += ["--solvers", args.solvers, "--uavs", str(DEFAULT_UAVS if uavs is None else uavs)]
         if _given(args, "obstacles") is not None:
             parts += ["--obstacles", str(args.obstacles)]
+    for item in _given(args, "set") or ():
+        parts += ["--set", item]
     if args.duration is not None:
         parts += ["--duration", f"{args.duration:g}"]
     if args.workers is not None:
@@ -153,7 +156,7 @@ def _course_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, dict[s
                 "and seed); leave it out",
                 "--courses",
             )
-    courses = course_files(args.courses, args.duration)
+    courses = course_files(args.courses, args.duration, tuple(_given(args, "set") or ()))
     return courses, describe_courses(courses)
 
 
@@ -173,9 +176,9 @@ def _family_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, int]]:
     obstacles = _given(args, "obstacles")
     if obstacles is not None and "field" not in families:
         raise ConfigurationError("applies to the family 'field' only", "--obstacles")
-    cases = [
-        SafetyCase(f, n_uav, args.duration, 6 if obstacles is None else obstacles) for f in families
-    ]
+    overrides = tuple(_given(args, "set") or ())
+    n_obs = 6 if obstacles is None else obstacles
+    cases = [SafetyCase(f, n_uav, args.duration, n_obs, overrides) for f in families]
     for case in cases:
         case.check()
     return cases, {"n_seeds": n_seeds, "first_seed": first_seed, "n_uav": n_uav}

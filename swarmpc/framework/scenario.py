@@ -1041,6 +1041,23 @@ def _parse_text(
     except tomllib.TOMLDecodeError as exc:
         msg = " ".join(str(exc).splitlines())
         raise ConfigurationError(f"invalid TOML: {msg}", None, display) from None
+    scenario = scenario_from_table(raw, display, overrides)
+    return dataclasses.replace(scenario, source=source)
+
+
+def scenario_from_table(
+    raw: Mapping[str, Any], source: str | None = None, overrides: Sequence[str] = ()
+) -> Scenario:
+    """:func:`scenario_from_dict` after the ``--set`` ``overrides`` (``"dotted.key=value"``,
+    see :func:`load_scenario`) are applied to a copy of the TOML-shaped table ``raw``.
+
+    Raises
+    ------
+    ConfigurationError
+        A malformed override, or an invalid value; an error caused by an override names
+        the override as its source.
+    """
+    raw = copy.deepcopy(dict(raw))
     if isinstance(overrides, str):
         overrides = [overrides]
     keys = []
@@ -1053,12 +1070,11 @@ def _parse_text(
             raise ConfigurationError(_one_line(exc.reason), path, exc.source) from None
         keys.append(key.replace(" ", ""))
     try:
-        scenario = scenario_from_dict(raw, display)
+        return scenario_from_dict(raw, source)
     except ConfigurationError as exc:
         if keys and _blame_override(exc, keys):
             raise ConfigurationError(exc.reason, exc.path, _OVERRIDE_SOURCE) from None
         raise
-    return dataclasses.replace(scenario, source=source)
 
 
 def _scenario_dir() -> Any:

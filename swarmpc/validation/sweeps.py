@@ -385,12 +385,15 @@ class SafetyCase:
         Mission length (s); None: each course's own length (``field``: 30 s).
     n_obstacles
         Obstacles of a ``field`` (the other families place their own).
+    overrides
+        ``--set`` overrides (``"mpc.coordination=synchronous"``) applied to every course.
     """
 
     family: str
     n_uav: int
     duration_s: float | None = None
     n_obstacles: int = 6
+    overrides: tuple[str, ...] = ()
 
     def check(self) -> None:
         """Refuse a bad family, swarm size or duration (ConfigurationError naming the option)
@@ -432,10 +435,12 @@ class SafetyCase:
         return course_table(self.family, self.n_uav, seed, **duration)
 
     def scenario(self, seed: int) -> Any:
-        """The loaded scenario of ``seed`` (the loader's ConfigurationError otherwise)."""
-        from swarmpc.framework.scenario import scenario_from_dict
+        """The loaded scenario of ``seed``, :attr:`overrides` applied (the loader's
+        ConfigurationError otherwise)."""
+        from swarmpc.framework.scenario import scenario_from_table
 
-        return scenario_from_dict(self.table(seed), f"{self.family} course, seed {seed}")
+        where = f"{self.family} course, seed {seed}"
+        return scenario_from_table(self.table(seed), where, self.overrides)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -452,10 +457,13 @@ class CourseFile:
         The TOML file.
     duration_s
         Mission length (s) flown; None: the file's ``scenario.duration_s``.
+    overrides
+        ``--set`` overrides applied to the file.
     """
 
     path: str
     duration_s: float | None = None
+    overrides: tuple[str, ...] = ()
 
     @property
     def family(self) -> str:
@@ -465,7 +473,7 @@ class CourseFile:
     def _load(self, duration: bool) -> Any:
         from swarmpc.framework.scenario import load_scenario
 
-        overrides = []
+        overrides = list(self.overrides)
         if duration and self.duration_s is not None:
             overrides.append(f"scenario.duration_s={float(self.duration_s)!r}")
         return load_scenario(Path(self.path), overrides)
@@ -487,9 +495,13 @@ class CourseFile:
         try:
             s = self._load(duration=True)
         except (ConfigurationError, PluginError) as exc:
+            if _user_override(exc):
+                raise  # a bad --set: the loader's message names it
             try:
                 self._load(duration=False)
             except (ConfigurationError, PluginError) as base:
+                if _user_override(base):
+                    raise
                 text = " ".join(str(base).split())
                 if getattr(base, "source", None) is None:
                     text = f"{self.path}: {text}"
@@ -506,9 +518,18 @@ class CourseFile:
         return s
 
 
-def course_files(spec: str, duration_s: float | None = None) -> list[CourseFile]:
+def _user_override(exc: Exception) -> bool:
+    """Whether the loader blames one of the user's ``--set`` overrides (not the duration,
+    which :class:`CourseFile` passes as an override itself)."""
+    return getattr(exc, "source", None) == "--set" and exc.path != "scenario.duration_s"  # type: ignore[attr-defined]
+
+
+def course_files(
+    spec: str, duration_s: float | None = None, overrides: Sequence[str] = ()
+) -> list[CourseFile]:
     """The courses of ``--courses``: comma-separated TOML files and directories (a directory
-    gives its ``*.toml`` files, sorted by name, not recursing), in order, each file once.
+    gives its ``*.toml`` files, sorted by name, not recursing), in order, each file once,
+    each flown with the ``--set`` ``overrides``.
 
     Raises
     ------
@@ -546,7 +567,7 @@ def course_files(spec: str, duration_s: float | None = None) -> list[CourseFile]
                 "--courses",
             )
         stems[path.stem] = path
-        courses.append(CourseFile(str(path), duration_s))
+        courses.append(CourseFile(str(path), duration_s, tuple(overrides)))
     return courses
 
 
