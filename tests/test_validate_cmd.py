@@ -87,6 +87,7 @@ def test_report_directory_has_every_file(report, capsys):
 def test_validation_json_equals_a_recomputation_from_instances_csv(report):
     doc = json.loads((report / "validation.json").read_text())
     rows = read_csv(report / "instances.csv")
+    assert doc["gap_denominator"] == "free" and doc["feasibility_tolerance"] == TOL
     assert doc["instances"] == len({r["instance"] for r in rows}) == 24
     by_inst: dict[str, list[dict[str, str]]] = {}
     for r in rows:
@@ -96,17 +97,30 @@ def test_validation_json_equals_a_recomputation_from_instances_csv(report):
     for name in SOLVERS:
         mine = [r for r in rows if r["solver"] == name]
         assert len(mine) == doc["instances"]
-        # the gap recomputed from the cost column: best feasible cost of the instance
-        gaps = []
+        # the gaps recomputed from the cost columns: best feasible cost of the instance, and
+        # against the part of it the subproblem can change (fixed_cost: the other part of
+        # eqs. 21-22, the same for every answer of the instance)
+        gaps, totals = [], []
         for r in mine:
-            costs = [float(o["cost"]) for o in by_inst[r["instance"]] if o["feasible"] == "True"]
+            answers = by_inst[r["instance"]]
+            fixed = [float(o["fixed_cost"]) for o in answers]
+            assert max(fixed) - min(fixed) <= 1e-9 * max(1.0, abs(fixed[0]))
+            ok = [o for o in answers if o["feasible"] == "True"]
             if r["feasible"] == "True":
-                gaps.append((float(r["cost"]) - min(costs)) / max(abs(min(costs)), 1e-6))
-        gaps = np.array(gaps)
+                best = min(ok, key=lambda o: float(o["cost"]))
+                j_best, diff = float(best["cost"]), float(r["cost"]) - float(best["cost"])
+                free = j_best - float(best["fixed_cost"])
+                gaps.append(diff / max(abs(free), 1e-6))
+                totals.append(diff / max(abs(j_best), 1e-6))
+        gaps, totals = np.array(gaps), np.array(totals)
         entry = doc[name]
+        assert entry["n_gaps"] == len(gaps)
         assert entry["gap_median"] == pytest.approx(np.median(gaps), rel=1e-9, abs=1e-15)
         assert entry["gap_p95"] == pytest.approx(np.percentile(gaps, 95), rel=1e-9, abs=1e-15)
         assert entry["gap_max"] == pytest.approx(gaps.max(), rel=1e-9, abs=1e-15)
+        assert entry["gap_total_max"] == pytest.approx(totals.max(), rel=1e-9, abs=1e-15)
+        # the free part is smaller than the whole cost: its gaps are never the smaller ones
+        assert np.all(gaps >= totals - 1e-15)
         assert entry["hard_violations"] == sum(float(r["violation"]) > TOL for r in mine)
         assert entry["infeasible_instances"] == sum(
             r["feasible"] == "False" and r["instance"] in feasible_known for r in mine

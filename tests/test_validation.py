@@ -109,6 +109,53 @@ def test_gaps_against_the_multistart_ipopt_reference(recorded):
     assert summary["apcmpio"]["gap_median"] < 0.05
 
 
+def test_the_fixed_cost_part_does_not_move_with_the_free_controls(recorded):
+    # a semi-decoupled subproblem leaves the other part of eqs. 21-22 to its fixed
+    # controls: J_z for xy, J_xy for z, whatever the free controls are
+    _, insts, _ = recorded
+    rng = np.random.default_rng(5)
+    picked = [i for part in ("xy", "z") for i in [j for j in insts if j.part == part][:10]]
+    parts = set()
+    for inst in picked:
+        p = inst.problem
+        free = set(int(i) for i in p.free)
+        parts.add(inst.part)
+        base = p.evaluate(inst.warm_start)
+        for _ in range(4):
+            U = p.decode(rng.random(p.n_free))
+            ev = p.evaluate(U)
+            if free == {0, 1}:  # xy free: J_z fixed
+                assert ev.cost_z == pytest.approx(base.cost_z, rel=1e-12, abs=1e-12)
+                assert p.fixed_cost(ev) == ev.cost_z
+            elif free == {2}:  # z free: J_xy fixed
+                assert ev.cost_xy == pytest.approx(base.cost_xy, rel=1e-12, abs=1e-12)
+                assert p.fixed_cost(ev) == ev.cost_xy
+            else:
+                assert p.fixed_cost(ev) == 0.0
+    assert len(parts) >= 2
+
+
+def test_gap_is_measured_against_the_free_part(recorded):
+    _, insts, _ = recorded
+    sub = insts[:: max(1, len(insts) // 6)]
+    rows = compare(sub, ["pso"])
+    for r in rows:
+        if not np.isfinite(r["gap"]):
+            continue
+        mine = [o for o in rows if o["instance"] == r["instance"] and o["feasible"]]
+        best = min(mine, key=lambda o: o["cost"])
+        free = best["cost"] - best["fixed_cost"]
+        assert r["gap"] == pytest.approx((r["cost"] - best["cost"]) / max(abs(free), 1e-6))
+        assert r["gap_total"] == pytest.approx(
+            (r["cost"] - best["cost"]) / max(abs(best["cost"]), 1e-6)
+        )
+    summary = summarise(rows)
+    assert summary["gap_denominator"] == "free"
+    assert summary["pso"]["n_gaps"] == sum(
+        1 for r in rows if r["solver"] == "pso" and np.isfinite(r["gap"])
+    )
+
+
 def test_same_rows_in_a_process_pool_as_in_process(recorded):
     _, insts, _ = recorded
     sub = insts[:4]

@@ -23,12 +23,23 @@ from swarmpc.framework.protocols import MotionModel, Obstacle
 _LOCK = threading.Lock()
 
 
+def control_parts(model_cls: type[MotionModel]) -> tuple[int, ...]:
+    """Which cost each control enters (eqs. 21-22): 0 the xy cost, 1 the z cost, per control.
+
+    The model's ``control_parts``, else every control but the last in xy and the last in z
+    (the paper's model: v and psi commands in xy, the altitude command in z).
+    """
+    part = getattr(model_cls, "control_parts", None)
+    if part is None:
+        nu = len(model_cls.control_names)
+        part = tuple(0 if i < nu - 1 else 1 for i in range(nu))
+    return tuple(int(p) for p in part)
+
+
 def _model_globals(model_cls: type[MotionModel], backend: str) -> dict[str, Any]:
     ix, iy, iz = model_cls.position_indices
     nu = len(model_cls.control_names)
-    part = getattr(model_cls, "control_parts", None)
-    if part is None:
-        part = tuple(0 if i < nu - 1 else 1 for i in range(nu))
+    part = control_parts(model_cls)
     return {
         "NX": len(model_cls.state_names),
         "NU": nu,
@@ -383,6 +394,22 @@ class MPCProblem:
             feasible=viol <= self.feasibility_tolerance,
             trajectory=traj,
         )
+
+    def fixed_cost(self, ev: Evaluation) -> float:
+        """The part of ``ev``'s cost that the free controls cannot change.
+
+        A semi-decoupled subproblem frees the controls of one cost part only (eqs. 21-22):
+        the xy subproblem leaves J_z to the fixed altitude commands, the z subproblem J_xy to
+        the fixed xy commands; a coupled problem fixes nothing (0). The same for every plan of
+        the problem (the semi-decoupled model moves z by the z commands only, and x, y by the
+        xy commands only).
+        """
+        parts = {control_parts(type(self.model))[int(i)] for i in self.free}
+        if parts == {0}:
+            return float(ev.cost_z)
+        if parts == {1}:
+            return float(ev.cost_xy)
+        return 0.0
 
     #: row groups of :meth:`row_groups`, in the order :meth:`hazard_key` ranks them
     ROW_GROUPS = ("obstacle", "separation", "model")

@@ -6,8 +6,9 @@ Files (all written atomically with :func:`swarmpc.framework.results.atomic_write
     Tables a reader can judge, the figures, the command, the validation targets (see
     :func:`targets`) next to the measured values.
 ``validation.json``
-    :func:`~swarmpc.validation.same_instance.summarise` (per solver ``gap_median``,
-    ``gap_p95``, ``gap_max``, ``infeasible_instances``, ``hard_violations``,
+    :func:`~swarmpc.validation.same_instance.summarise` (``gap_denominator = "free"``,
+    ``feasibility_tolerance``, per solver ``n``, ``n_gaps``, ``gap_median``, ``gap_p95``,
+    ``gap_max``, ``gap_total_*``, ``infeasible_instances``, ``hard_violations``,
     ``time_median_ms``, ... and ``by_phase``; gaps are fractions) plus ``"instances": N``,
     ``"no_feasible_plan"`` (instances where no answer is feasible),
     ``"closed_loop"`` (:func:`~swarmpc.validation.closed_loop.aggregate` per solver, the
@@ -59,7 +60,9 @@ INSTANCE_COLUMNS = (
     "solver",
     "cost",
     "best_cost",
+    "fixed_cost",
     "gap",
+    "gap_total",
     "violation",
     "feasible",
     "fallback",
@@ -70,11 +73,15 @@ PHASE_COLUMNS = (
     "solver",
     "phase",
     "n",
+    "n_gaps",
     "gap_median",
     "gap_p90",
     "gap_p95",
     "gap_p99",
     "gap_max",
+    "gap_total_median",
+    "gap_total_p95",
+    "gap_total_max",
     "infeasible_instances",
     "hard_violations",
     "time_median_ms",
@@ -451,19 +458,28 @@ def _same_instance_md(
         "re-solved by every solver from the warm start the closed loop gave it; the reference "
         "is the best feasible cost found by any solver or by IPOPT started from the warm "
         "start, the hold-the-state plan and every solver's answer (`reference` row). Gap = "
-        "(J - J_best) / max(|J_best|, 1e-6), over feasible answers; *infeasible* = a "
-        "feasible plan is known but the answer is infeasible; *hard violations* = the answer "
-        "violates a hard constraint by more than 1e-6.",
+        "(J - J_best) / max(|J_best - F|, 1e-6) against the part of the cost the subproblem "
+        "can change (F: the part of eqs. 21-22 its fixed controls decide, J_z for an xy "
+        "subproblem, J_xy for a z one, 0 for a coupled problem); *total gap* = (J - J_best) / "
+        "max(|J_best|, 1e-6) beside it; both over feasible answers, *gaps* counts them. One "
+        f"feasibility tolerance for every answer and the reference's IPOPT: summed violation "
+        f"<= {_fmt(summary.get('feasibility_tolerance', 1e-6))}; *infeasible* = a feasible "
+        "plan is known but the answer is infeasible; *hard violations* = the answer violates "
+        "the hard constraints by more than that tolerance.",
         "",
         md_table(
             [
                 "solver",
                 "n",
+                "gaps",
                 "gap median %",
                 "p90 %",
                 "p95 %",
                 "p99 %",
                 "max %",
+                "total gap median %",
+                "total p95 %",
+                "total max %",
                 "infeasible",
                 "hard violations",
                 "time median ms",
@@ -473,11 +489,15 @@ def _same_instance_md(
                 [
                     n,
                     e["n"],
+                    e["n_gaps"],
                     _pct(e["gap_median"]),
                     _pct(e["gap_p90"]),
                     _pct(e["gap_p95"]),
                     _pct(e["gap_p99"]),
                     _pct(e["gap_max"]),
+                    _pct(e["gap_total_median"]),
+                    _pct(e["gap_total_p95"]),
+                    _pct(e["gap_total_max"]),
                     e["infeasible_instances"],
                     e["hard_violations"],
                     _fmt(e["time_median_ms"]),
@@ -494,6 +514,7 @@ def _same_instance_md(
                 "solver",
                 "phase",
                 "n",
+                "gaps",
                 "gap median %",
                 "p95 %",
                 "max %",
@@ -505,6 +526,7 @@ def _same_instance_md(
                     n,
                     ph,
                     s["n"],
+                    s["n_gaps"],
                     _pct(s["gap_median"]),
                     _pct(s["gap_p95"]),
                     _pct(s["gap_max"]),

@@ -6,8 +6,19 @@ under test and by IPOPT started from the warm start, from the hold-the-state pla
 every solver's answer (a multi-start IPOPT). Costs and violations come from the shared problem
 definition (:meth:`swarmpc.framework.problem.MPCProblem.evaluate`) whatever produced the plan.
 
-Per instance and solver: cost, gap ``(J - J_best) / max(|J_best|, gap_epsilon)`` (feasible
-answers only), violation, feasibility, fallback, status and solve time. Counts per solver:
+Per instance and solver: cost, gap, total gap, violation, feasibility, fallback, status and
+solve time. The gap is measured against the part of the cost the subproblem can change
+(``gap_denominator = "free"``): a semi-decoupled subproblem leaves the other part of eqs.
+21-22 to its fixed controls (:meth:`~swarmpc.framework.problem.MPCProblem.fixed_cost`, the
+same for every plan of the instance), so with ``F`` that fixed part
+
+``gap = (J - J_best) / max(|J_best - F|, gap_epsilon)``, and
+``gap_total = (J - J_best) / max(|J_best|, gap_epsilon)`` beside it,
+
+over feasible answers only. One feasibility tolerance holds for every answer: the problem's
+shared ``feasibility_tolerance`` (summed violation), which is also the multi-start IPOPT
+reference's ``constr_viol_tol``, so a row that the fixed controls alone violate by less than
+the tolerance does not make IPOPT declare the instance infeasible. Counts per solver:
 
 ``infeasible_instances``
     instances where a feasible plan is known but the solver's answer is infeasible;
@@ -52,19 +63,25 @@ def replay_solver(name: str) -> Solver:
     return _SOLVERS[key]
 
 
-def reference_solver() -> Solver:
-    """IPOPT as used for the multi-start reference (tight tolerance, no retries)."""
-    key = ("reference",)
+def reference_solver(tolerance: float = 1e-6) -> Solver:
+    """IPOPT as used for the multi-start reference: no retries, its constraint tolerance
+    the shared feasibility ``tolerance`` (summed violation, so never looser than it)."""
+    key = ("reference", float(tolerance))
     if key not in _SOLVERS:
         from swarmpc.solvers.ipopt import IpoptSolver
 
         _SOLVERS[key] = IpoptSolver(
-            warm_start_multipliers=False, retry_cold=False, max_iter=500, max_wall_time=5.0
+            warm_start_multipliers=False,
+            retry_cold=False,
+            max_iter=500,
+            max_wall_time=5.0,
+            constr_viol_tol=float(tolerance),
         )
     return _SOLVERS[key]
 
 
 def _row(inst: Instance, solver: str, res: Any) -> dict[str, Any]:
+    ev = inst.problem.evaluate(res.U)
     return {
         "instance": inst.index,
         "k": inst.k,
@@ -74,6 +91,7 @@ def _row(inst: Instance, solver: str, res: Any) -> dict[str, Any]:
         "phase": inst.phase,
         "solver": solver,
         "cost": float(res.fun),
+        "fixed_cost": inst.problem.fixed_cost(ev),
         "violation": float(res.violation),
         "feasible": bool(res.feasible),
         "fallback": res.fallback or "",
@@ -96,12 +114,14 @@ def solve_instance(
     seed
         Seed of the random draws (with the instance index and the solver position).
     gap_epsilon
-        Floor of the gap's denominator.
+        Floor of the gaps' denominators.
 
     Returns
     -------
     list of dict
-        One row per solver, then the reference row (``solver == "reference"``).
+        One row per solver, then the reference row (``solver == "reference"``); ``gap``
+        against the free part of the cost, ``gap_total`` against the whole cost (module
+        docstring), ``fixed_cost`` the fixed part of each answer's cost.
     """
     p = inst.problem
     rows, plans = [], [inst.warm_start, p.hold_plan()]
@@ -110,19 +130,23 @@ def solve_instance(
         res = replay_solver(name).solve(p, inst.warm_start, rng)
         rows.append(_row(inst, name, res))
         plans.append(res.U)
-    ref = reference_solver()
+    ref = reference_solver(p.feasibility_tolerance)
     best = None
     for U in plans:
         r = ref.solve(p, U, np.random.default_rng(0))
         if best is None or deb_better(r, best):
             best = r
     ref_row = _row(inst, REFERENCE, best)
-    feasible_costs = [r["cost"] for r in rows + [ref_row] if r["feasible"]]
-    j_best = min(feasible_costs) if feasible_costs else float("nan")
+    feasible = [r for r in rows + [ref_row] if r["feasible"]]
+    best_row = min(feasible, key=lambda r: r["cost"]) if feasible else None
+    j_best = best_row["cost"] if best_row is not None else float("nan")
+    free_best = j_best - best_row["fixed_cost"] if best_row is not None else float("nan")
     for r in rows + [ref_row]:
         r["best_cost"] = j_best
         ok = r["feasible"] and np.isfinite(j_best)
-        r["gap"] = (r["cost"] - j_best) / max(abs(j_best), gap_epsilon) if ok else float("nan")
+        diff = r["cost"] - j_best
+        r["gap"] = diff / max(abs(free_best), gap_epsilon) if ok else float("nan")
+        r["gap_total"] = diff / max(abs(j_best), gap_epsilon) if ok else float("nan")
     return rows + [ref_row]
 
 
@@ -161,12 +185,19 @@ def _stats(values: np.ndarray) -> dict[str, float]:
 def summarise(rows: Sequence[dict[str, Any]], tolerance: float = 1e-6) -> dict[str, Any]:
     """Per solver (and per phase): gap distribution, infeasibility counts, solve time.
 
-    Returns the ``validation.json`` layout: ``{"instances": N, "<solver>": {"gap_median",
-    "gap_p90", "gap_p95", "gap_p99", "gap_max", "infeasible_instances", "hard_violations",
-    "time_median_ms", "time_p95_ms", "by_phase": {phase: {...}}}}``; gaps are fractions.
+    Returns the ``validation.json`` layout: ``{"instances": N, "gap_denominator": "free",
+    "feasibility_tolerance": tolerance, "<solver>": {"n", "n_gaps", "gap_median",
+    "gap_p90", "gap_p95", "gap_p99", "gap_max", "gap_total_median", ..., "gap_total_max",
+    "infeasible_instances", "hard_violations", "time_median_ms", "time_p95_ms",
+    "by_phase": {phase: {...}}}}``; gaps are fractions, ``n_gaps`` counts the answers with
+    a gap (feasible, where a feasible plan is known) of the ``n`` instances.
     """
     n = len({r["instance"] for r in rows})
-    out: dict[str, Any] = {"instances": n}
+    out: dict[str, Any] = {
+        "instances": n,
+        "gap_denominator": "free",
+        "feasibility_tolerance": float(tolerance),
+    }
     for name in dict.fromkeys(r["solver"] for r in rows):
         mine = [r for r in rows if r["solver"] == name]
         out[name] = _solver_summary(mine, tolerance)
@@ -180,11 +211,13 @@ def summarise(rows: Sequence[dict[str, Any]], tolerance: float = 1e-6) -> dict[s
 
 def _solver_summary(rows: Sequence[dict[str, Any]], tolerance: float) -> dict[str, Any]:
     gaps = np.array([r["gap"] for r in rows if np.isfinite(r["gap"])])
+    totals = np.array([r["gap_total"] for r in rows if np.isfinite(r["gap_total"])])
     times = np.array([r["time_ms"] for r in rows])
-    st = _stats(gaps)
     return {
         "n": len(rows),
-        **{f"gap_{k}": v for k, v in st.items()},
+        "n_gaps": len(gaps),
+        **{f"gap_{k}": v for k, v in _stats(gaps).items()},
+        **{f"gap_total_{k}": v for k, v in _stats(totals).items()},
         "infeasible_instances": int(
             sum(1 for r in rows if not r["feasible"] and np.isfinite(r["best_cost"]))
         ),
