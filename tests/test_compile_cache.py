@@ -124,3 +124,34 @@ def test_cache_command_usage_errors(argv, capsys):
         main(argv)
     assert exc.value.code == 2
     assert "cache" in capsys.readouterr().err
+
+
+def test_each_specialisation_names_its_compiled_symbols_apart(tmp_path, monkeypatch):
+    # numba names a compiled function's symbols "<qualname>$<per-process counter>"; two
+    # specialisations of one function compiled in two processes can get the same counter,
+    # and a third process loading both from disk then linked calls of the second to the
+    # first (a flight depended on what the process had flown before: a thin-wall course
+    # drifted by 1e-8 at step 3 after a paper run, then chaotically). The name part must
+    # tell specialisations apart, and stay the same for one specialisation.
+    (tmp_path / "cache_helper.py").write_text(HELPER.format(tail=""))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("SWARMPC_CACHE", "off")
+    import cache_helper
+
+    from swarmpc.framework.mathops import specialise
+
+    def name(k: float) -> str:
+        f = specialise(cache_helper.scaled, "numba", {"K": k})
+        assert f(16.0) == 4.0 * k
+        (overload,) = f.overloads.values()
+        return overload.fndesc.unique_name.split("$")[0]
+
+    two, three = name(2.0), name(3.0)
+    assert two != three
+    assert two.startswith("scaled__") and three.startswith("scaled__")
+    from swarmpc.framework import compile_cache
+
+    ident, _ = compile_cache.specialisation_hashes(
+        cache_helper.scaled, "numba", {"K": 2.0}, {"error_model": "numpy", "cache": False}
+    )
+    assert two == f"scaled__{ident[:16]}"  # from what it is: the same in every process

@@ -282,8 +282,10 @@ def cached_njit(py_func: Callable, ident: str, content: str, **options: Any) -> 
     from swarmpc.framework.lazy import require
 
     numba = require("numba")
-    disp = numba.njit(**options)(py_func)
     ident = _sha("generated", ident, repr(sorted(options.items())))
+    # a name of its own for its compiled symbols (see swarmpc.framework.mathops.specialise)
+    py_func.__qualname__ = f"{py_func.__qualname__}__{ident[:16]}"
+    disp = numba.njit(**options)(py_func)
     attach(disp, ident, _sha(package_hash(), content))
     return disp
 

@@ -211,6 +211,12 @@ def specialise(
         opts = {"error_model": "numpy", "cache": False}
         opts.update(njit_options)
         ident, content = compile_cache.specialisation_hashes(func, backend, extra, opts)
+        # numba names a compiled function's symbols "<qualname>$<per-process counter>": two
+        # specialisations of one function, compiled in different processes and loaded from
+        # the disk cache into a third, could then carry the same symbol, and the JIT linker
+        # binds every call to whichever was loaded first (a run then depended on what the
+        # process had flown before). The specialisation's hash in the name keeps them apart.
+        new.__qualname__ = f"{func.__qualname__}__{ident[:16]}"
         new = numba.njit(**opts)(new)
         # each specialisation has its own entry on disk (swarmpc.framework.compile_cache)
         compile_cache.attach(new, ident, content)
