@@ -274,13 +274,13 @@ class SwarmController:
         rule = self.sync_margins
         last = self._last_plans
         lower = self.settings.lower_priority_rows
+        # each plan's one-step margin, once per step (it does not depend on the receiver)
+        margins = {j: rule.margin(p.positions, k - int(p.k)) for j, p in last.items()}  # type: ignore[union-attr, arg-type]
 
         def received(j: int, rank: int) -> NeighbourPlan:
-            plan = dataclasses.replace(last[j], priority=ranks[j])
-            if ranks[j] > rank:  # a lower-priority plan: hard rows only, 2 R^p
-                return plan
-            age = k - int(plan.k)  # type: ignore[arg-type]
-            return dataclasses.replace(plan, margin=rule.margin(plan.positions, age))  # type: ignore[union-attr]
+            # a lower-priority plan: hard rows only, 2 R^p
+            margin = margins[j] if ranks[j] < rank else 0.0
+            return dataclasses.replace(last[j], priority=ranks[j], margin=margin)
 
         def solve(i: int) -> UAVRecord:
             near = [j for j in deps[i] + (below[i] if lower else []) if j in last]
