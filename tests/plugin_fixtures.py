@@ -158,6 +158,14 @@ class IntegratorModel(MotionModel):
     def hold_control(self, x: np.ndarray) -> np.ndarray:
         return np.zeros(4)
 
+    def kinematics(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # the velocity is the control, not a state: between commands the model is at rest
+        X = np.asarray(X, dtype=float)
+        return X[..., :3], np.zeros(X.shape[:-1] + (3,))
+
+    def state_from_kinematics(self, position, speed, heading, climb_rate) -> np.ndarray:
+        return np.array([*np.asarray(position, dtype=float), heading])
+
 
 class BrokenModel(IntegratorModel):
     """Breaks the model contract in several independent ways at once."""

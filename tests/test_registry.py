@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
 BUILTIN_NAMES = {
     "semi_decoupled",
+    "double_integrator",
     "sphere",
     "cylinder",
     "hemisphere",
@@ -218,7 +219,7 @@ def test_unknown_name_lists_known_names_and_suggests(eps):
         registry.obstacles.get("Sphere")
     with pytest.raises(PluginError) as exc:
         registry.models.get("quadrotor")
-    assert str(exc.value) == "unknown model 'quadrotor'; known: semi_decoupled"
+    assert str(exc.value) == "unknown model 'quadrotor'; known: double_integrator, semi_decoupled"
     assert isinstance(exc.value, LookupError)
 
 

@@ -8,62 +8,16 @@ import math
 
 import numpy as np
 import pytest
+from course_helpers import WINDOW_WALL, course
 
 from swarmpc.framework.metrics import safety_layer_counts
 from swarmpc.framework.results import write_results
-from swarmpc.framework.scenario import scenario_from_dict
 from swarmpc.framework.simulator import simulate
 from swarmpc.framework.uav_controller import UAVController
 from swarmpc.framework.verify import verify_result
 from swarmpc.framework.workspace import Workspace
 from swarmpc.obstacles.box import Box
 from swarmpc.solvers.pio_family import APCMPIO
-
-
-def course(obstacles, *, n=3, duration=10.0, z=12.0, v=12.0, climb=0.0, workspace=None, mpc=None):
-    """A straight course along +Y: a line abreast of ``n`` UAVs 10 m apart behind a leader."""
-    offsets = [[10.0 * (i - (n - 1) / 2), 0.0, 0.0] for i in range(n)]
-    raw = {
-        "scenario": {"name": "safety-test", "duration_s": duration, "dt_s": 0.5, "seed": 0},
-        "leader": {
-            "x_m": 0.0,
-            "y_m": 0.0,
-            "z_m": z,
-            "v_mps": v,
-            "psi_deg": 0.0,
-            "lambda_mps": climb,
-            "segments": [
-                {
-                    "t_start_s": 0.0,
-                    "t_end_s": duration,
-                    "v_mps": v,
-                    "yaw_rate_degps": 0.0,
-                    "climb_rate_mps": climb,
-                }
-            ],
-        },
-        "uavs": [
-            {
-                "name": f"U{i + 1}",
-                "x_m": o[0],
-                "y_m": o[1],
-                "z_m": z,
-                "v_mps": v,
-                "psi_deg": 0.0,
-                "lambda_mps": 0.0,
-            }
-            for i, o in enumerate(offsets)
-        ],
-        "formation": [
-            {"t_start_s": 0.0, "t_end_s": duration, "shape": "line", "offsets_m": offsets}
-        ],
-        "obstacles": obstacles,
-    }
-    if workspace:
-        raw["workspace"] = workspace
-    if mpc:
-        raw["mpc"] = mpc
-    return scenario_from_dict(raw)
 
 
 def thin_wall(y, *, thickness=0.4, height=40.0, width=200.0):
@@ -131,17 +85,7 @@ def test_thin_wall_with_a_window_is_flown_through_and_certified(tmp_path):
     at 14 m/s (7 m per sample) a step could jump the wall between two samples; the UAV flies
     through the window with every step clear (it used to cross walls between samples while
     ``summary.json`` said ``collisions: 0``)."""
-    wall = {
-        "kind": "wall",
-        "name": "thin wall",
-        "x0_m": -100.0,
-        "y0_m": 100.0,
-        "x1_m": 100.0,
-        "y1_m": 100.0,
-        "thickness_m": 0.3,
-        "z_max_m": 40.0,
-        "openings": [{"start_m": 98.5, "end_m": 105.5, "z_min_m": 9.5, "z_max_m": 16.5}],
-    }
+    wall = WINDOW_WALL
     sc = course([wall], n=1, v=14.0, duration=12.0, workspace={"z_min_m": 0.0})
     run, cert = certify(sc, tmp_path)
     assert cert.passed, cert.text()
@@ -258,7 +202,9 @@ def test_safety_layer_replaces_an_uncertified_plan_by_a_certified_manoeuvre():
     assert rec.safety is not None and rec.safety.startswith("manoeuvre:")
     assert rec.feasible
     names = [n for n, _ in ctrl.manoeuvres(_full_problem(ctrl, x0, ref), 0)]
-    assert len(names) == 27 and "v_cmd=min,psi_cmd=hold,z_cmd=max" in names
+    # 3^3 box combinations and the model's brake plan (no certified plan yet to shift)
+    assert len(names) == 28 and "v_cmd=min,psi_cmd=hold,z_cmd=max" in names
+    assert names[-1] == "brake"
     off = dataclasses.replace(sc.mpc, safety_layer="off")
     ctrl_off = UAVController(
         uav_id=0, model=sc.model, obstacles=[box], settings=off, solver=StraightOn(), dt=0.5

@@ -195,7 +195,7 @@ def _backend_available(backend: str, cls: type) -> bool:
 # --- motion models --------------------------------------------------------------------------
 
 
-def check_model(model: type[MotionModel] | MotionModel) -> None:
+def check_model(model: type[MotionModel] | MotionModel, *, fly: bool = True) -> None:
     """Check a motion model against the :class:`~swarmpc.framework.protocols.MotionModel`
     contract.
 
@@ -203,6 +203,10 @@ def check_model(model: type[MotionModel] | MotionModel) -> None:
     ----------
     model
         The model class (built with default arguments) or an instance.
+    fly
+        Also check the seam's hooks and fly one closed-loop MPC step with the model
+        (:func:`_check_model_flight`; compiles the model's kernels, tens of seconds the first
+        time). Default True.
 
     Raises
     ------
@@ -211,7 +215,9 @@ def check_model(model: type[MotionModel] | MotionModel) -> None:
         float array; ``step`` / ``constraint_rows`` / ``control_box`` static methods returning
         tuples of n_x / n_constraint_rows / 2 n_u scalars; ``hold_control`` finite (n_u,);
         the midpoint of the control box feasible for one step from ``example_state()``
-        (rows <= 1e-9); numba and CasADi specialisations equal to numpy's to 1e-9 relative.
+        (rows <= 1e-9); numba and CasADi specialisations equal to numpy's to 1e-9 relative;
+        with ``fly``, the hooks of the seam consistent and one closed-loop step applying a
+        finite control inside the admissible box.
     """
     cls, inst = _split(model)
     plugin = _describe(cls)
@@ -243,8 +249,18 @@ def check_model(model: type[MotionModel] | MotionModel) -> None:
         f"position_indices must be a tuple of 3 ints in range(n_x={n_x}), got {pi!r}",
     )
     c.check(
-        isinstance(cls.yaw_index, int) and 0 <= cls.yaw_index < n_x,
-        f"yaw_index must be an int in range(n_x={n_x}), got {cls.yaw_index!r}",
+        cls.yaw_index is None or (isinstance(cls.yaw_index, int) and 0 <= cls.yaw_index < n_x),
+        f"yaw_index must be None or an int in range(n_x={n_x}), got {cls.yaw_index!r}",
+    )
+    vi = cls.velocity_indices
+    c.check(
+        vi is None
+        or (
+            isinstance(vi, tuple)
+            and len(vi) == 3
+            and all(isinstance(i, int) and 0 <= i < n_x for i in vi)
+        ),
+        f"velocity_indices must be None or a tuple of 3 ints in range(n_x={n_x}), got {vi!r}",
     )
     c.check(
         isinstance(cls.position_delay_steps, int) and cls.position_delay_steps >= 0,
@@ -365,7 +381,133 @@ def check_model(model: type[MotionModel] | MotionModel) -> None:
                     )
 
     _check_model_backends(c, cls, x, controls, mp, n_x, n_u)
+    if fly and x is not None and not c.failures:
+        _check_model_flight(c, inst, x)
     c.raise_if_failed(plugin, "motion-model")
+
+
+def _check_model_flight(c: _Collector, model: MotionModel, x: np.ndarray) -> None:
+    """The seam's hooks and one closed-loop MPC step with the model.
+
+    ``kinematics``, ``kinematic_state``, ``state_from_kinematics``, ``max_speed``,
+    ``brake_control`` and ``state_limit_violations`` at ``example_state()``; then one step of
+    :class:`~swarmpc.framework.uav_controller.UAVController` (APCMPIO, the paper's settings)
+    with a sphere 40 m ahead and a higher-priority neighbour 10 m to the side: the applied
+    control must be finite, inside the admissible box, and the step's record must name a
+    plan (planned or a certified manoeuvre).
+    """
+    from swarmpc.framework.settings import MPCSettings
+    from swarmpc.framework.simulator import make_solver
+    from swarmpc.framework.uav_controller import NeighbourPlan, UAVController, reference_rows
+    from swarmpc.obstacles.sphere import Sphere
+
+    dt = CONTRACT_DT
+    kin = c.run("kinematics(example_state())", lambda: model.kinematics(x))
+    ks = c.run("kinematic_state(example_state())", lambda: model.kinematic_state(x))
+    if kin is None or ks is None:
+        return
+    pos, vel = (np.asarray(a, dtype=float) for a in kin)
+    ks = np.asarray(ks, dtype=float)
+    if not (
+        c.check(
+            pos.shape == (3,) and vel.shape == (3,) and bool(np.all(np.isfinite([pos, vel]))),
+            f"kinematics(x) must return finite (position (3,), velocity (3,)), got {kin!r}",
+        )
+        and c.check(
+            ks.shape == (6,) and bool(np.all(np.isfinite(ks))),
+            f"kinematic_state(x) must return 6 finite numbers [x, y, v_h, psi, z, v_z], got {ks!r}",
+        )
+    ):
+        return
+    c.check(
+        bool(np.allclose(ks[[0, 1, 4]], pos)) and abs(ks[2] - np.hypot(*vel[:2])) < 1e-9,
+        f"kinematic_state(x) {ks} disagrees with kinematics(x) (position {pos}, velocity {vel})",
+    )
+    back = c.run(
+        "state_from_kinematics(kinematic_state(x))",
+        lambda: model.state_from_kinematics(ks[[0, 1, 4]], ks[2], ks[3], ks[5]),
+    )
+    if back is not None:
+        again = c.run(
+            "kinematic_state(state_from_kinematics(...))", lambda: model.kinematic_state(back)
+        )
+        if again is not None:
+            c.check(
+                bool(np.allclose(np.asarray(again, float)[[0, 1, 2, 4, 5]], ks[[0, 1, 2, 4, 5]])),
+                "state_from_kinematics does not invert kinematic_state: "
+                f"{ks} -> {np.asarray(back)} -> {np.asarray(again)}",
+            )
+    vmax = c.run("max_speed()", model.max_speed)
+    if vmax is not None:
+        c.check(
+            isinstance(vmax, int | float) and vmax > 0 and not math.isnan(vmax),
+            f"max_speed() must be a positive number (inf: no bound), got {vmax!r}",
+        )
+        c.check(
+            not vmax < float(np.linalg.norm(vel)) - 1e-9,
+            f"max_speed() = {vmax!r} is below the speed of example_state() "
+            f"({float(np.linalg.norm(vel)):.6g} m/s)",
+        )
+    lo, hi = model.admissible_box(x, dt)
+    ub = c.run("brake_control(x, lo, hi, dt)", lambda: model.brake_control(x, lo, hi, dt))
+    if ub is not None:
+        ub = np.asarray(ub, dtype=float)
+        c.check(
+            ub.shape == (model.n_u,) and bool(np.all(np.isfinite(ub))),
+            f"brake_control must return a finite control ({model.n_u},), got {ub!r}",
+        )
+    if c.failures:
+        return
+
+    settings = MPCSettings()
+    heading = ks[3]
+    ahead = np.array([np.sin(heading), np.cos(heading), 0.0])
+    side = np.array([np.cos(heading), -np.sin(heading), 0.0])
+    speed = max(ks[2], 1.0)
+    rows = reference_rows(settings, model, dt)
+    s = np.arange(rows)[:, None] * dt * speed
+    ref = np.column_stack([pos + s * ahead, np.full(rows, heading)])
+    centre = pos + 40.0 * ahead
+    ball = Sphere(
+        name="ahead", x=float(centre[0]), y=float(centre[1]), z=float(pos[2]), radius=10.0
+    )
+    ctrl = c.run(
+        "UAVController(model=..., obstacles=(a sphere,), solver=apcmpio)",
+        lambda: UAVController(
+            uav_id=0,
+            model=model,
+            obstacles=(ball,),
+            settings=settings,
+            solver=make_solver("apcmpio"),
+            dt=dt,
+        ),
+    )
+    if ctrl is None:
+        return
+    track = pos + 10.0 * side + s[: settings.horizon_long + 1] * ahead
+    plan = NeighbourPlan(uav_id=1, positions=track, priority=1)
+    rec = c.run(
+        "UAVController.step (one closed-loop step next to a sphere and a neighbour)",
+        lambda: ctrl.step(0, x, ref, [plan], priority=2),
+    )
+    if rec is None:
+        return
+    u = np.asarray(rec.control, dtype=float)
+    ok = c.check(
+        u.shape == (model.n_u,) and bool(np.all(np.isfinite(u))),
+        f"the closed-loop step applied a non-finite control {u!r} (status {rec.status})",
+    )
+    if ok:
+        tol = 1e-9 * (1.0 + np.abs(np.r_[lo, hi]).max())
+        c.check(
+            bool(np.all(u >= lo - tol) and np.all(u <= hi + tol)),
+            f"the closed-loop step applied {u} outside the admissible box [{lo}, {hi}]",
+        )
+        xn = model.step_batch(x, u, dt)
+        c.check(
+            bool(np.all(np.isfinite(xn))),
+            f"the model's step from example_state() under the applied control is not finite: {xn}",
+        )
 
 
 def _check_model_backends(

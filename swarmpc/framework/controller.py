@@ -201,7 +201,8 @@ class SwarmController:
             Desired x, y, z, psi of every UAV over the longest horizon, shape
             (n_uav, max(N_p) + 1, 4) (m, m, m, rad); more samples are ignored.
         leader_state
-            Virtual leader state (n_x,) (priority rule 2).
+            Virtual leader state ``[x, y, v, psi, z, lambda]``, shape (6,) (priority rule 2;
+            the leader's layout whatever the UAVs' model).
 
         Returns
         -------
@@ -377,5 +378,5 @@ class SwarmController:
                 f"UAV), got {reference.shape}",
                 "reference",
             )
-        leader_state = check_array(leader_state, "leader_state", (nx,), f"({nx},)")
+        leader_state = check_array(leader_state, "leader_state", (6,), "(6,)")
         return states, reference, leader_state

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmpc.framework.problem import MPCProblem
+from swarmpc.framework.problem import MPCProblem, cost_weights
 from swarmpc.framework.settings import MPCSettings
 
 
@@ -17,7 +17,7 @@ def contract_problems() -> list[MPCProblem]:
 
     model = SemiDecoupledModel()
     s = MPCSettings()
-    w = np.array([*s.q_xy, s.q_z, *s.q_xy_terminal, s.q_z_terminal, *s.r_xy, s.r_z])
+    w = cost_weights(s, SemiDecoupledModel)
     tp = np.array([s.r_obs_xy, s.protection_radius, s.barrier_epsilon, s.r_uav_xy, s.r_uav_z])
     kinds = (Cylinder,)
     out = []

@@ -5,8 +5,10 @@ Only the files of the directory are read, so ``swarmpc plot DIR`` can redraw a f
 * ``trajectory.csv`` - one row per UAV per sample (states, controls, references, solver data);
 * ``leader.csv`` - the virtual leader's states;
 * ``scenario.toml`` - the resolved scenario, read here with :mod:`tomllib` directly (obstacles,
-  Table 5 bounds, sample period, formation change times), independently of the scenario
-  validator;
+  sample period, formation change times), independently of the scenario validator; its
+  ``[model]`` table builds the registered motion model, which gives the bounds drawn and, for
+  a model whose states are not the paper's ``v, psi, lambda``, the horizontal speed, heading
+  and vertical speed drawn (:meth:`~swarmpc.framework.protocols.MotionModel.kinematic_state`);
 * ``summary.json`` (optional) - kept in :attr:`Result.summary`, not drawn.
 
 Every figure is a function taking a loaded :class:`Result` and returning a
@@ -27,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.errors import ConfigurationError, PluginError
 from swarmpc.framework.lazy import require
 from swarmpc.framework.workspace import KEYS as WORKSPACE_KEYS
 
@@ -64,6 +66,13 @@ TRAJECTORY_COLUMNS = (
     "t,uav,x,y,z,v,psi,lambda,v_cmd,psi_cmd,z_cmd,x_ref,y_ref,z_ref,psi_ref,"
     "horizon,priority,solver,status,safety,cost,violation,solve_time_s"
 ).split(",")
+#: the columns every model's ``trajectory.csv`` has (the states and controls depend on it)
+COMMON_COLUMNS = (
+    "t,uav,x,y,z,x_ref,y_ref,z_ref,psi_ref,horizon,priority,solver,status,safety,cost,"
+    "violation,solve_time_s"
+).split(",")
+#: the kinematic columns the state figures draw (the paper model's own state columns)
+KINEMATIC_COLUMNS = ("v", "psi", "lambda")
 LEADER_COLUMNS = ("t", "x", "y", "z", "v", "psi", "lambda")
 _TEXT_COLUMNS = ("uav", "solver", "status", "safety")
 #: UAV1..UAV6 as in the paper; further UAVs cycle through the extra colours
@@ -77,16 +86,6 @@ FORMED_THRESHOLD = 1.0
 #: height (m) above the highest trajectory point where tall obstacles are clipped (Fig. 11)
 CLIP_MARGIN = 20.0
 FORMATS = ("png", "svg", "pdf")
-# Table 5 / MPCSettings defaults, used only for keys missing from scenario.toml
-_MODEL_DEFAULTS = {
-    "v_min_mps": 5.0,
-    "v_max_mps": 15.0,
-    "lambda_min_mps": -5.0,
-    "lambda_max_mps": 5.0,
-    "dv_max_mps2": 4.0,
-    "dpsi_max_degps": 10.0,
-    "dlambda_max_mps2": 4.0,
-}
 _MPC_DEFAULTS = {"horizon_long": 6, "horizon_short": 4, "protection_radius": 2.0}
 #: the bounds of :attr:`ScenarioInfo.workspace` without a ``[workspace]`` section
 WORKSPACE_UNBOUNDED = (-math.inf, math.inf, -math.inf, math.inf, -math.inf, math.inf)
@@ -139,7 +138,8 @@ class ObstacleSpec:
 
 @dataclasses.dataclass(frozen=True)
 class Limits:
-    """Table 5 bounds and rate limits (m/s, m/s^2; ``dpsi_max`` in rad/s)."""
+    """Table 5 bounds and rate limits (m/s, m/s^2; ``dpsi_max`` in rad/s); NaN where the
+    motion model has no such limit (nothing drawn)."""
 
     v_min: float
     v_max: float
@@ -160,6 +160,8 @@ class ScenarioInfo:
     obstacles: tuple[ObstacleSpec, ...]
     limits: Limits
     change_times: tuple[float, ...]
+    #: the motion model of ``[model]`` (a registered model instance)
+    model: Any
     horizon_long: int
     horizon_short: int
     protection_radius: float
@@ -303,6 +305,41 @@ def _piece_corners(piece: Sequence[float]) -> np.ndarray:
     )
 
 
+def _model(table: Any, path: Path) -> Any:
+    """The registered motion model of a ``[model]`` table (kind ``semi_decoupled`` when
+    absent, the scenario format's default)."""
+    from swarmpc.framework import registry
+
+    table = dict(table) if isinstance(table, Mapping) else {}
+    kind = str(table.get("kind", "semi_decoupled"))
+    try:
+        return registry.models.get(kind).from_config(table, "model")
+    except (ConfigurationError, PluginError) as exc:
+        raise ConfigurationError(f"[model]: {exc}", source=str(path)) from None
+
+
+def _limits(model: Any) -> Limits:
+    """What the state and rate figures draw as bounds: the paper model's Table 5 bounds and
+    rate limits; for another model its speed bounds only (rates NaN)."""
+    nan = math.nan
+    (v_lo, v_hi), (l_lo, l_hi) = (b or (nan, nan) for b in model.speed_bounds())
+    rates = [getattr(model, f, nan) for f in ("dv_max", "dpsi_max", "dlambda_max")]
+    return Limits(v_lo, v_hi, l_lo, l_hi, *(float(r) for r in rates))
+
+
+def _with_kinematics(track: Track, model: Any) -> Track:
+    """The track with the columns ``v, psi, lambda`` (horizontal speed, heading unwrapped,
+    vertical speed) computed from its state columns by the model's ``kinematic_state``, when
+    the file does not hold them (a model other than the paper's)."""
+    if all(c in track.columns for c in KINEMATIC_COLUMNS):
+        return track
+    X = np.column_stack([track[c] for c in model.state_names])
+    kin = np.array([model.kinematic_state(x) for x in X]).reshape(len(X), 6)
+    cols = dict(track.columns)
+    cols["v"], cols["psi"], cols["lambda"] = kin[:, 2], np.unwrap(kin[:, 3]), kin[:, 5]
+    return Track(track.name, cols)
+
+
 def _scenario_info(path: Path) -> ScenarioInfo:
     """Parse ``scenario.toml`` with tomllib (no validation beyond what drawing needs)."""
     if not path.is_file():
@@ -311,7 +348,7 @@ def _scenario_info(path: Path) -> ScenarioInfo:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigurationError(f"invalid TOML: {exc}", source=str(path)) from exc
-    model = {**_MODEL_DEFAULTS, **raw.get("model", {})}
+    model = _model(raw.get("model", {}), path)
     mpc = {**_MPC_DEFAULTS, **raw.get("mpc", {})}
     scen = raw.get("scenario", {})
     uavs = raw.get("uavs", [])
@@ -332,22 +369,14 @@ def _scenario_info(path: Path) -> ScenarioInfo:
             )
         )
         obstacles[-1] = _with_pieces(obstacles[-1], row, i)
-    limits = Limits(
-        v_min=float(model["v_min_mps"]),
-        v_max=float(model["v_max_mps"]),
-        lambda_min=float(model["lambda_min_mps"]),
-        lambda_max=float(model["lambda_max_mps"]),
-        dv_max=float(model["dv_max_mps2"]),
-        dpsi_max=math.radians(float(model["dpsi_max_degps"])),
-        dlambda_max=float(model["dlambda_max_mps2"]),
-    )
     return ScenarioInfo(
         name=str(scen.get("name", path.parent.name)),
         dt=float(scen.get("dt_s", 0.5)),
         uav_names=tuple(str(u.get("name", f"UAV{i + 1}")) for i, u in enumerate(uavs)),
         obstacles=tuple(obstacles),
-        limits=limits,
+        limits=_limits(model),
         change_times=tuple(starts[1:]),
+        model=model,
         horizon_long=int(mpc["horizon_long"]),
         horizon_short=int(mpc["horizon_short"]),
         protection_radius=float(mpc["protection_radius"]),
@@ -377,7 +406,10 @@ def load_result(directory: str | Path) -> Result:
     directory = Path(directory)
     scenario = _scenario_info(directory / "scenario.toml")
     traj_path = directory / "trajectory.csv"
-    uavs = _tracks(traj_path, _read_csv(traj_path, TRAJECTORY_COLUMNS), "uav")
+    model = scenario.model
+    required = (*COMMON_COLUMNS, *model.state_names, *model.control_names)
+    uavs = _tracks(traj_path, _read_csv(traj_path, tuple(dict.fromkeys(required))), "uav")
+    uavs = {n: _with_kinematics(tr, model) for n, tr in uavs.items()}
     if not uavs:
         raise ConfigurationError("no rows", source=str(traj_path))
     lead_path = directory / "leader.csv"
@@ -940,7 +972,8 @@ def _yaw_deg(track: Track) -> np.ndarray:
 
 
 def _bounds(lo: float, hi: float, what: str) -> tuple[tuple[float, str], ...]:
-    return ((lo, f"{what} bounds"), (hi, f"{what} bounds"))
+    """Dashed bound lines; none where the model has no such bound (NaN)."""
+    return tuple((v, f"{what} bounds") for v in (lo, hi) if math.isfinite(v))
 
 
 def plot_states(result: Result) -> Any:
@@ -948,7 +981,7 @@ def plot_states(result: Result) -> Any:
     lim = result.scenario.limits
     return _time_figure(
         result,
-        "States (Table 5 bounds dashed)",
+        "States (the model's bounds dashed: Table 5 for eq. 3)",
         [
             _Panel("horizontal speed v (m/s)", _column("v"), _bounds(lim.v_min, lim.v_max, "v")),
             _Panel("yaw angle ψ (deg)", lambda tr: (tr.t, _yaw_deg(tr))),

@@ -150,7 +150,7 @@ def problem_kernel(
         o = 0 if s < Np else 4
         ex = traj[s, IX] - ref[s, 0]
         ey = traj[s, IY] - ref[s, 1]
-        ep = wrap_angle(traj[s, IPSI] - ref[s, 3])
+        ep = wrap_angle(traj[s, IPSI] - ref[s, 3]) if IPSI >= 0 else 0.0  # no yaw: no term
         ez = traj[s, IZ] - ref[s, 2]
         jxy = jxy + wts[o] * ex * ex + wts[o + 1] * ey * ey + wts[o + 2] * ep * ep
         jz = jz + wts[o + 3] * ez * ez

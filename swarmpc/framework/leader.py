@@ -41,6 +41,9 @@ _REL_TOL = 1e-9
 
 # indices into the leader state [x, y, v, psi, z, lambda] (the paper's order, section 2.2)
 _X, _Y, _V, _PSI, _Z, _LAMBDA = range(6)
+#: indices of the leader's position (x, y, z) in its state; the leader's state has this layout
+#: whatever motion model the UAVs fly
+LEADER_POSITION = (_X, _Y, _Z)
 
 
 def _tol(t: float) -> float:

@@ -14,28 +14,23 @@ from typing import Any
 import numpy as np
 
 
-def table5_violations(states: np.ndarray, model: Any, dt: float, tol: float = 1e-6) -> dict:
-    """Count samples outside the Table 5 bounds and rate limits (eq. 5) on realised states.
+def table5_violations(
+    states: np.ndarray,
+    model: Any,
+    dt: float,
+    tol: float = 1e-6,
+    controls: np.ndarray | None = None,
+) -> dict:
+    """Count violated limits of the realised states: the model's
+    :meth:`~swarmpc.framework.protocols.MotionModel.state_limit_violations` (for the paper's
+    model the Table 5 bounds and the rate limits of eq. 5).
 
-    ``states`` (K + 1, n_uav, 6). Yaw bounds only when the model enforces them.
+    ``states`` (K + 1, n_uav, n_x), ``controls`` (K, n_uav, n_u) the applied controls (None:
+    none recorded); returns counts by name and ``"total"``.
     """
-    v, psi, lam = states[..., 2], states[..., 3], states[..., 5]
-    rv = np.diff(v, axis=0) / dt
-    rpsi = np.diff(psi, axis=0) / dt
-    rl = np.diff(lam, axis=0) / dt
-    out = {
-        "v_bounds": int(np.sum((v < model.v_min - tol) | (v > model.v_max + tol))),
-        "lambda_bounds": int(
-            np.sum((lam < model.lambda_min - tol) | (lam > model.lambda_max + tol))
-        ),
-        "dv_rate": int(np.sum(np.abs(rv) > model.dv_max + tol)),
-        "dpsi_rate": int(np.sum(np.abs(rpsi) > model.dpsi_max + tol)),
-        "dlambda_rate": int(np.sum(np.abs(rl) > model.dlambda_max + tol)),
-    }
-    if model.enforce_yaw_bounds:
-        out["psi_bounds"] = int(np.sum((psi < model.psi_min - tol) | (psi > model.psi_max + tol)))
-    out["total"] = int(sum(out.values()))
-    return out
+    if controls is None:
+        controls = np.zeros((0, *states.shape[1:-1], model.n_u))
+    return model.state_limit_violations(states, controls, dt, tol)
 
 
 def intrusion_growth(sd: np.ndarray, rp: float) -> np.ndarray:
@@ -54,8 +49,9 @@ def formation_errors(run: Any) -> tuple[np.ndarray, np.ndarray]:
     K = run.steps_done
     st = run.states[: K + 1]
     ref = run.reference[: K + 1]
-    e_xy = np.hypot(st[..., 0] - ref[..., 0], st[..., 1] - ref[..., 1])
-    e_z = st[..., 4] - ref[..., 2]
+    pos, _ = run.scenario.model.kinematics(st)
+    e_xy = np.hypot(pos[..., 0] - ref[..., 0], pos[..., 1] - ref[..., 1])
+    e_z = pos[..., 2] - ref[..., 2]
     return e_xy, e_z
 
 

@@ -36,6 +36,23 @@ def control_parts(model_cls: type[MotionModel]) -> tuple[int, ...]:
     return tuple(int(p) for p in part)
 
 
+def cost_weights(settings: Any, model_cls: type[MotionModel]) -> np.ndarray:
+    """The kernel's weight vector (eqs. 10-11): Q^xy (e_x, e_y, e_psi), Q^z, the terminal
+    Q^xy and Q^z, then one R entry per control in control order: the j-th control of the xy
+    cost (:func:`control_parts`) takes ``R^xy[j]`` (the last entry for any further one),
+    every control of the z cost ``R^z``. The paper's model: ``R^xy`` on (v_c, psi_c), ``R^z``
+    on z_c. Shape (8 + n_u,)."""
+    s = settings
+    r, j = [], 0
+    for part in control_parts(model_cls):
+        if part == 0:
+            r.append(s.r_xy[min(j, len(s.r_xy) - 1)])
+            j += 1
+        else:
+            r.append(s.r_z)
+    return np.array([*s.q_xy, s.q_z, *s.q_xy_terminal, s.q_z_terminal, *r], dtype=float)
+
+
 def _model_globals(model_cls: type[MotionModel], backend: str) -> dict[str, Any]:
     ix, iy, iz = model_cls.position_indices
     nu = len(model_cls.control_names)
@@ -47,7 +64,7 @@ def _model_globals(model_cls: type[MotionModel], backend: str) -> dict[str, Any]
         "IX": ix,
         "IY": iy,
         "IZ": iz,
-        "IPSI": model_cls.yaw_index,
+        "IPSI": -1 if model_cls.yaw_index is None else model_cls.yaw_index,
         "U_PART": tuple(part),
         "DELAY": model_cls.position_delay_steps,
         "model_step": specialise(model_cls.step, backend),

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
@@ -31,20 +32,30 @@ class MotionModel(abc.ABC):
     position_indices
         Indices of x, y, z (m) in the state.
     yaw_index
-        Index of the yaw angle psi (rad) in the state.
+        Index of the yaw angle psi (rad) in the state, or None for a model without one (the
+        cost then has no yaw-tracking term, eq. 10's e_psi).
+    velocity_indices
+        Indices of the world-frame velocity (vx, vy, vz) (m/s) in the state, or None when
+        the velocity is not a state (then :meth:`kinematics` must be overridden).
     position_delay_steps
         Number of steps after which a control first moves the position (1 for eq. 3: x(k+1)
         depends on the state at k only). Clearance rows at earlier predicted steps are not
         constraints (nothing can change them).
     n_constraint_rows
         Length of the tuple returned by :meth:`constraint_rows`.
+
+    Everything the framework outside the problem kernel knows of a state goes through the
+    hooks below (:meth:`kinematics`, :meth:`kinematic_state`, :meth:`state_from_kinematics`,
+    :meth:`max_speed`, :meth:`brake_control`, :meth:`state_limit_violations`): obstacles,
+    results, metrics, the generator, culling and the fallback chain never index a state.
     """
 
     name: ClassVar[str] = ""
     state_names: ClassVar[tuple[str, ...]] = ()
     control_names: ClassVar[tuple[str, ...]] = ()
     position_indices: ClassVar[tuple[int, int, int]] = (0, 1, 2)
-    yaw_index: ClassVar[int] = 3
+    velocity_indices: ClassVar[tuple[int, int, int] | None] = None
+    yaw_index: ClassVar[int | None] = 3
     position_delay_steps: ClassVar[int] = 1
     n_constraint_rows: ClassVar[int] = 0
     constraint_row_names: ClassVar[tuple[str, ...]] = ()
@@ -91,6 +102,122 @@ class MotionModel(abc.ABC):
     @abc.abstractmethod
     def hold_control(self, x: np.ndarray) -> np.ndarray:
         """A control that holds the current state as closely as possible, shape (n_u,)."""
+
+    @classmethod
+    def example_state(cls) -> np.ndarray:
+        """A state (n_x,) inside every bound of the model (contract checks, examples).
+
+        Required: the default raises NotImplementedError, which the contract check reports.
+        """
+        raise NotImplementedError(f"{cls.__name__} does not define example_state()")
+
+    # --- the seam: what the framework reads of a state ------------------------------------
+
+    def kinematics(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position (m) and world-frame velocity (m/s) of states (..., n_x), each (..., 3).
+
+        Default: the state components at :attr:`position_indices` and
+        :attr:`velocity_indices`; a model whose velocity is not a state overrides this.
+        """
+        X = np.asarray(X, dtype=float)
+        pos = X[..., list(self.position_indices)]
+        if self.velocity_indices is None:
+            raise NotImplementedError(
+                f"motion model {self.name or type(self).__name__!r} has no velocity_indices: "
+                "override kinematics(X) to return (position, velocity)"
+            )
+        return pos, X[..., list(self.velocity_indices)]
+
+    def kinematic_state(self, x: np.ndarray) -> np.ndarray:
+        """The state as obstacles read it: ``[x, y, v_h, psi, z, v_z]`` (m, m, m/s, rad, m,
+        m/s), shape (6,): position, horizontal speed, heading of the horizontal velocity
+        (from +Y towards +X, the convention of eq. 3) and vertical speed.
+
+        Obstacle activations (eqs. 12-18) are written on this layout, whatever the model; it
+        is the state layout of the paper's model (section 2.2). The heading of a UAV at
+        rest horizontally is the state's yaw (:attr:`yaw_index`).
+        """
+        x = np.asarray(x, dtype=float)
+        p, w = self.kinematics(x)
+        vh = float(np.hypot(w[0], w[1]))
+        if vh > 0.0:
+            psi = float(np.arctan2(w[0], w[1]))
+        else:
+            psi = 0.0 if self.yaw_index is None else float(x[self.yaw_index])
+        return np.array([p[0], p[1], vh, psi, p[2], w[2]], dtype=float)
+
+    def state_from_kinematics(
+        self, position: np.ndarray, speed: float, heading: float, climb_rate: float
+    ) -> np.ndarray:
+        """A state (n_x,) at ``position`` (3,) (m) flying at horizontal ``speed`` (m/s) along
+        ``heading`` (rad, from +Y towards +X) and climbing at ``climb_rate`` (m/s): how a
+        scenario's ``[[uavs]]`` entry (x_m, y_m, z_m, v_mps, psi_deg, lambda_mps) becomes a
+        state. The inverse of :meth:`kinematic_state`.
+
+        Default: the position and velocity components (:attr:`velocity_indices`) set, the
+        yaw set to ``heading``, every other component 0.
+        """
+        if self.velocity_indices is None:
+            raise NotImplementedError(
+                f"motion model {self.name or type(self).__name__!r} has no velocity_indices: "
+                "override state_from_kinematics(position, speed, heading, climb_rate)"
+            )
+        x = np.zeros(self.n_x)
+        x[list(self.position_indices)] = np.asarray(position, dtype=float)
+        w = (speed * np.sin(heading), speed * np.cos(heading), climb_rate)
+        x[list(self.velocity_indices)] = w
+        if self.yaw_index is not None and self.yaw_index not in (
+            *self.position_indices,
+            *self.velocity_indices,
+        ):
+            x[self.yaw_index] = heading
+        return x
+
+    def speed_bounds(
+        self,
+    ) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+        """Admissible horizontal and vertical speed ranges (m/s) of a state, each
+        ``(lo, hi)`` or None when the model has no such bound; a scenario's initial
+        ``v_mps`` / ``lambda_mps`` are checked against them. Default: ``(None, None)``."""
+        return None, None
+
+    def max_speed(self) -> float:
+        """Upper bound (m/s) of the speed ``|velocity|`` over every admissible state.
+
+        The framework culls obstacles and neighbours that cannot be reached within the
+        safety horizon at this speed (:func:`swarmpc.framework.uav_controller.
+        max_step_displacement`). Default: infinity, which culls nothing (always sound).
+        """
+        return math.inf
+
+    def brake_control(self, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float) -> np.ndarray:
+        """The last-resort control of the fallback chain at state ``x`` (n_x,): the command
+        that slows the UAV the most within the admissible box ``[lo, hi]`` (n_u,) each.
+
+        Default: :meth:`hold_control` clipped into the box.
+        """
+        return np.clip(self.hold_control(x), lo, hi)
+
+    def state_limit_violations(
+        self, states: np.ndarray, controls: np.ndarray, dt: float, tol: float
+    ) -> dict[str, int]:
+        """Count violated limits of a flown trajectory: states (K + 1, n_uav, n_x), applied
+        controls (K, n_uav, n_u). Returns counts by name and ``"total"``.
+
+        Default: per row of :meth:`constraint_rows` over the flown transitions, the number of
+        transitions where the row exceeds ``tol``. The paper's model counts Table 5's bounds
+        and rate limits on the states instead (the figures of the paper).
+        """
+        out: dict[str, int] = {}
+        if len(controls):
+            g = self.step_rows(states[:-1], states[1:], controls, dt)  # (K, n, rows)
+            names = tuple(self.constraint_row_names) or tuple(
+                f"row {q}" for q in range(g.shape[-1])
+            )
+            for q, name in enumerate(names):
+                out[name] = int(np.sum(g[..., q] > tol))
+        out["total"] = int(sum(out.values()))
+        return out
 
     # --- numpy conveniences (batched over any leading dimensions) -------------------------
 
@@ -232,7 +359,9 @@ class Obstacle(abc.ABC):
 
     @abc.abstractmethod
     def activation(self, state: np.ndarray, settings: Any) -> Activation:
-        """Activation geometry at time k for a UAV in ``state`` (model state vector)."""
+        """Activation geometry at time k for a UAV in ``state``: its kinematic state
+        ``[x, y, v_h, psi, z, v_z]`` (6,) (:meth:`MotionModel.kinematic_state`, the same
+        layout for every motion model)."""
 
     @abc.abstractmethod
     def fcl_geometry(self) -> Any:
@@ -295,9 +424,10 @@ class Obstacle(abc.ABC):
 
     def activation_at(self, state: np.ndarray, t: float, settings: Any) -> Activation:
         """:meth:`activation` for the obstacle at time ``t``: computed in the obstacle's frame
-        (the UAV's position minus the displacement, its velocity minus the obstacle's, for
-        the semi-decoupled state layout [x, y, v, psi, z, lambda]), the term centres and
-        altitude targets moved back to the world frame."""
+        (the UAV's position minus the displacement, its velocity minus the obstacle's, on
+        the kinematic state ``[x, y, v_h, psi, z, v_z]`` of :meth:`MotionModel.
+        kinematic_state`), the term centres and altitude targets moved back to the world
+        frame."""
         if not self.moving:
             return self.activation(state, settings)
         d = self.displacement(t)

@@ -73,7 +73,10 @@ T = TypeVar("T", bound=type)
 BUILTINS: Mapping[str, Mapping[str, str]] = MappingProxyType(
     {
         "swarmpc.models": MappingProxyType(
-            {"semi_decoupled": "swarmpc.models.semi_decoupled:SemiDecoupledModel"}
+            {
+                "semi_decoupled": "swarmpc.models.semi_decoupled:SemiDecoupledModel",
+                "double_integrator": "swarmpc.models.double_integrator:DoubleIntegratorModel",
+            }
         ),
         "swarmpc.obstacles": MappingProxyType(
             {

@@ -21,18 +21,8 @@ import numpy as np
 from swarmpc.framework.metrics import run_metrics
 from swarmpc.framework.simulator import RunResult
 
-TRAJECTORY_COLUMNS = (
-    "t",
-    "uav",
-    "x",
-    "y",
-    "z",
-    "v",
-    "psi",
-    "lambda",
-    "v_cmd",
-    "psi_cmd",
-    "z_cmd",
+#: columns after the state and control columns of ``trajectory.csv``
+RECORD_COLUMNS = (
     "x_ref",
     "y_ref",
     "z_ref",
@@ -45,6 +35,38 @@ TRAJECTORY_COLUMNS = (
     "cost",
     "violation",
     "solve_time_s",
+)
+
+
+def state_column_order(model: Any) -> tuple[int, ...]:
+    """State indices in the column order of ``trajectory.csv``: the position (x, y, z) first,
+    then the other states in the model's order (the paper's model: x, y, z, v, psi, lambda)."""
+    pos = tuple(model.position_indices)
+    return (*pos, *(i for i in range(len(model.state_names)) if i not in pos))
+
+
+def trajectory_columns(model: Any) -> tuple[str, ...]:
+    """Header of ``trajectory.csv`` for a motion model: ``t, uav``, the state names
+    (:func:`state_column_order`), the control names, then :data:`RECORD_COLUMNS`."""
+    names = tuple(model.state_names)
+    states = tuple(names[i] for i in state_column_order(model))
+    return ("t", "uav", *states, *model.control_names, *RECORD_COLUMNS)
+
+
+#: ``trajectory.csv`` of the paper's model (eq. 3: x, y, z, v, psi, lambda; v_cmd, psi_cmd, z_cmd)
+TRAJECTORY_COLUMNS = (
+    "t",
+    "uav",
+    "x",
+    "y",
+    "z",
+    "v",
+    "psi",
+    "lambda",
+    "v_cmd",
+    "psi_cmd",
+    "z_cmd",
+    *RECORD_COLUMNS,
 )
 
 
@@ -70,23 +92,20 @@ def trajectory_csv(run: RunResult) -> str:
     sc = run.scenario
     names = sc.uav_names
     K = run.steps_done
+    order = list(state_column_order(sc.model))
+    n_u = sc.model.n_u
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(TRAJECTORY_COLUMNS)
+    w.writerow(trajectory_columns(sc.model))
     for k in range(K + 1):
         for i, name in enumerate(names):
             x = run.states[k, i]
             r = run.reference[k, i]
-            row = [
-                _fmt(run.times[k]),
-                name,
-                *(_fmt(v) for v in (x[0], x[1], x[4], x[2], x[3], x[5])),
-            ]
+            row = [_fmt(run.times[k]), name, *(_fmt(v) for v in x[order])]
             if k < K:
-                u = run.controls[k, i]
-                row += [_fmt(u[0]), _fmt(u[1]), _fmt(u[2])]
+                row += [_fmt(u) for u in run.controls[k, i]]
             else:
-                row += ["", "", ""]
+                row += [""] * n_u
             row += [_fmt(r[0]), _fmt(r[1]), _fmt(r[2]), _fmt(r[3])]
             if k < K:
                 fb = run.fallback[k][i]

@@ -563,10 +563,7 @@ def _parse_uavs(raw: Mapping[str, Any], model: Any) -> tuple[tuple[str, ...], np
         raise ConfigurationError("at least one UAV is required ([[uavs]])", "uavs")
     names: list[str] = []
     states = []
-    v_lo = getattr(model, "v_min", None)
-    v_hi = getattr(model, "v_max", None)
-    l_lo = getattr(model, "lambda_min", None)
-    l_hi = getattr(model, "lambda_max", None)
+    v_band, l_band = model.speed_bounds()
     for i, row in enumerate(rows):
         p = f"uavs[{i}]"
         _check_keys(row, _UAV_KEYS, p, "key")
@@ -584,18 +581,19 @@ def _parse_uavs(raw: Mapping[str, Any], model: Any) -> tuple[tuple[str, ...], np
         v = _num(row, "v_mps", p)
         psi = math.radians(_num(row, "psi_deg", p))
         lam = _num(row, "lambda_mps", p, default=0.0)
-        if v_lo is not None and v_hi is not None and not (v_lo <= v <= v_hi):
+        if v_band is not None and not (v_band[0] <= v <= v_band[1]):
             raise ConfigurationError(
-                f"must be inside the model's speed bounds [{v_lo:g}, {v_hi:g}] m/s, got {v!r}",
+                f"must be inside the model's speed bounds [{v_band[0]:g}, {v_band[1]:g}] m/s, "
+                f"got {v!r}",
                 f"{p}.v_mps",
             )
-        if l_lo is not None and l_hi is not None and not (l_lo <= lam <= l_hi):
+        if l_band is not None and not (l_band[0] <= lam <= l_band[1]):
             raise ConfigurationError(
-                f"must be inside the model's vertical speed bounds [{l_lo:g}, {l_hi:g}] m/s, "
-                f"got {lam!r}",
+                f"must be inside the model's vertical speed bounds [{l_band[0]:g}, "
+                f"{l_band[1]:g}] m/s, got {lam!r}",
                 f"{p}.lambda_mps",
             )
-        states.append([x, y, v, psi, z, lam])
+        states.append(model.state_from_kinematics(np.array([x, y, z]), v, psi, lam))
     arr = np.array(states, dtype=float)
     arr.setflags(write=False)
     return tuple(names), arr
@@ -838,7 +836,7 @@ def _parse_workspace(
         if key in sec
     }
     ws = Workspace(**{key[: -len("_m")]: value for key, value in sides.items()})
-    columns = getattr(model, "position_indices", (0, 1, 4))  # x, y, z in the state
+    columns = model.position_indices  # x, y, z in the state
     for axis, col in zip("xyz", columns, strict=True):
         start = states[:, col]
         for key, j, op in (
@@ -1195,6 +1193,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
             for seg in leader.segments
         ],
     }
+    kin = [s.model.kinematic_state(st) for st in s.initial_states]  # x, y, v, psi, z, lambda
     uavs = [
         {
             "name": name,
@@ -1205,7 +1204,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
             "psi_deg": _deg_out(float(st[3])),
             "lambda_mps": float(st[5]),
         }
-        for name, st in zip(s.uav_names, s.initial_states, strict=True)
+        for name, st in zip(s.uav_names, kin, strict=True)
     ]
     formation = [
         {

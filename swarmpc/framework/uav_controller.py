@@ -64,8 +64,9 @@ from swarmpc.framework.errors import (
     PluginError,
     SolverError,
 )
+from swarmpc.framework.leader import LEADER_POSITION
 from swarmpc.framework.priority import horizon_for, priority_order, threat_level
-from swarmpc.framework.problem import Evaluation, MPCProblem
+from swarmpc.framework.problem import Evaluation, MPCProblem, cost_weights
 from swarmpc.framework.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
 from swarmpc.framework.settings import MPCSettings
 from swarmpc.framework.workspace import UNBOUNDED, Workspace
@@ -385,9 +386,7 @@ class UAVController:
         )
         self._obs_kinds = [self.kind_table.index(type(o)) for o in self.obstacles]
         s = settings
-        self.weights = np.array(
-            [*s.q_xy, s.q_z, *s.q_xy_terminal, s.q_z_terminal, *s.r_xy, s.r_z], dtype=float
-        )
+        self.weights = cost_weights(s, type(model))
         self.term_params = np.array(
             [s.r_obs_xy, s.protection_radius, s.barrier_epsilon, s.r_uav_xy, s.r_uav_z]
         )
@@ -432,16 +431,17 @@ class UAVController:
             Desired x, y, z, psi over the horizon, shape (max(N_p) + 1, 4) (m, m, m, rad);
             row 0 is the anticipated position of rule 3.
         leader_state
-            Virtual leader state, shape (n_x,) (rule 2).
+            Virtual leader state ``[x, y, v, psi, z, lambda]``, shape (6,) (rule 2; the
+            leader's layout whatever the UAV's model).
         k
             Sample index (where moving obstacles are at t = k dt; 0 for static ones).
         """
         k = _check_index(k, "k", 0)
         x0 = self._check_state(state, "state")
         ref = self._check_reference(reference, "reference")
-        lead = self._check_state(leader_state, "leader_state")
+        lead = check_array(leader_state, "leader_state", (6,), "(6,)")
         acts, _ = self._decide(x0, k, ref)
-        p0, pl = self._position(x0), self._position(lead)
+        p0, pl = self._position(x0), lead[list(LEADER_POSITION)]
         return PriorityClaim(
             uav_id=self.uav_id,
             threat=threat_level(acts, self.obstacles),
@@ -611,7 +611,8 @@ class UAVController:
             s = self.settings
             t = k * self.dt
             positions = None if ref is None else ref[:, :3]
-            acts = self._groups.activations_at(x0, t, s, positions)
+            kin = self.model.kinematic_state(x0)  # the obstacles' layout, any model
+            acts = self._groups.activations_at(kin, t, s, positions)
             horizon = horizon_for(acts, s.detection_rule, s.horizon_long, s.horizon_short)
             self._decision = (key, acts, horizon)
         return self._decision[1], self._decision[2]
@@ -778,8 +779,10 @@ class UAVController:
         list of (name, U)
             ``U`` (N_m, n_u). Names like ``"v_c=min,psi_c=max,z_c=hold"`` (the model's
             control names; min / max: the bottom / top of eq. 5's admissible box at each
-            predicted state, hold: :meth:`MotionModel.hold_control`), and
-            ``"last_certified"``.
+            predicted state, hold: :meth:`MotionModel.hold_control`), ``"brake"`` (the
+            model's :meth:`~swarmpc.framework.protocols.MotionModel.brake_control` at each
+            predicted state: for the paper's model slowest speed, current yaw, level off;
+            for a point mass, decelerate towards rest) and ``"last_certified"``.
         """
         nm, nu = problem.control_horizon, problem.n_u
         hold = problem.encode(problem.hold_plan()).reshape(nm, nu)
@@ -792,6 +795,7 @@ class UAVController:
                     z[:, c] = 0.0 if level == "min" else 1.0
             label = ",".join(f"{n}={lv}" for n, lv in zip(names, combo, strict=True))
             out.append((label, problem.decode(z.reshape(-1))))
+        out.append(("brake", self._brake_plan(problem, problem.x0)))
         if self._certified is not None:
             k0, U = self._certified
             lag = k - k0
@@ -927,41 +931,18 @@ class UAVController:
         return U, e, name
 
     def _brake_plan(self, problem: MPCProblem, x0: np.ndarray) -> np.ndarray:
-        """The last resort: slowest admissible speed, current yaw, level off.
-
-        Per step of the control horizon, at the predicted state: the speed command (control
-        0) at the bottom of the admissible box of eq. 5, the other commands those of
-        :meth:`MotionModel.hold_control`, except the altitude command (control 2), which is
-        the one of the box that brings the vertical motion of the following sample closest
-        to zero (the model's vertical response is affine in it: eq. 3). Every command lies in
-        the box, so the plan is within the rate limits.
-        """
+        """The last resort: per step of the control horizon, at the predicted state, the
+        model's :meth:`~swarmpc.framework.protocols.MotionModel.brake_control` within the
+        admissible box of eq. 5 (for the paper's model: slowest admissible speed, current
+        yaw, level off), so the plan is within the rate limits."""
         m, dt = self.model, self.dt
         U = np.zeros((problem.control_horizon, m.n_u))
         x = np.asarray(x0, dtype=float)
         for s in range(len(U)):
             lo, hi = m.admissible_box(x, dt)
-            u = np.clip(m.hold_control(x), lo, hi)
-            u[0] = lo[0]
-            if m.n_u > 2:
-                u[2] = self._level_command(x, u, lo[2], hi[2])
-            U[s] = u
-            x = m.step_batch(x, u, dt)
+            U[s] = np.clip(m.brake_control(x, lo, hi, dt), lo, hi)
+            x = m.step_batch(x, U[s], dt)
         return U
-
-    def _level_command(self, x: np.ndarray, u: np.ndarray, lo: float, hi: float) -> float:
-        """Altitude command in [lo, hi] whose next-but-one sample moves the least vertically
-        (the root of the affine vertical displacement, clipped to the box)."""
-        m, dt, iz = self.model, self.dt, self.model.position_indices[2]
-
-        def climb(zc: float) -> float:
-            x1 = m.step_batch(x, np.array([*u[:2], zc, *u[3:]]), dt)
-            return float(m.step_batch(x1, m.hold_control(x1), dt)[iz] - x1[iz])
-
-        d_lo, d_hi = climb(lo), climb(hi)
-        if not (np.isfinite(d_lo) and np.isfinite(d_hi)) or d_lo == d_hi:
-            return float(u[2])  # no vertical authority: keep the hold command
-        return float(lo + np.clip(d_lo / (d_lo - d_hi), 0.0, 1.0) * (hi - lo))
 
     def _assemble(self, x0, p0, ref, horizon, acts, plans, warm, t) -> dict:
         """Everything of the problem that does not depend on which controls are free."""
@@ -1100,15 +1081,11 @@ def reference_rows(settings: Any, model: MotionModel, dt: float) -> int:
 
 
 def max_step_displacement(model: MotionModel, dt: float) -> float:
-    """Largest distance (m) a UAV of ``model`` moves in one sample of ``dt`` s.
-
-    Eq. 3 moves the position by ``dt (v sin psi, v cos psi, lambda)``: at most
-    ``dt hypot(v_max, max |lambda|)`` with the Table 5 bounds (models without these fields:
-    15 m/s and 5 m/s, the paper's values).
-    """
-    vmax = float(getattr(model, "v_max", 15.0))
-    lmax = max(abs(getattr(model, "lambda_min", -5.0)), abs(getattr(model, "lambda_max", 5.0)))
-    return float(dt * np.hypot(vmax, lmax))
+    """Largest distance (m) a UAV of ``model`` moves in one sample of ``dt`` s: ``dt`` times
+    the model's :meth:`~swarmpc.framework.protocols.MotionModel.max_speed` (the paper's model:
+    ``dt hypot(v_max, max |lambda|)``, eq. 3 with the Table 5 bounds; infinite for a model
+    without a speed bound, which culls nothing)."""
+    return float(dt * model.max_speed())
 
 
 def _extend(q: np.ndarray, horizon: int) -> np.ndarray:

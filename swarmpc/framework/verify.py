@@ -155,7 +155,7 @@ _MISSING: Any = object()
 
 #: check keys in report order, with their titles
 CHECK_TITLES = {
-    "resimulation": "re-simulation (eq. 3)",
+    "resimulation": "re-simulation (the model)",
     "table5": "Table 5 bounds and rates",
     "clearance_sampled": "clearance at the samples",
     "protection_zone": "protection zones",
@@ -533,7 +533,7 @@ class _Flight:
 def check_table5(scenario: Any, fl: _Flight) -> Check:
     """Table 5 bounds and rate limits (eq. 5) on the states of one flight."""
     model, dt = scenario.model, scenario.dt
-    counts = table5_violations(fl.states, model, dt, TABLE5_TOL)
+    counts = table5_violations(fl.states, model, dt, TABLE5_TOL, fl.controls)
     worst, where = None, {}
     if fl.controls.shape[0]:
         g = model.step_rows(fl.states[:-1], fl.states[1:], fl.controls, dt)  # (K, n, rows)

@@ -384,6 +384,85 @@ class SemiDecoupledModel(MotionModel):
         """
         return abs(1.0 - (int(n) - 1) * float(dt) ** 2 / self.beta_z)
 
+    # --- the seam (protocols.MotionModel): what the framework reads of a state -------------
+
+    def kinematics(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position ``(x, y, z)`` (m) and velocity ``(v sin psi, v cos psi, lambda)`` (m/s)
+        of states (..., 6), each (..., 3): the displacement per sample of eq. 3 over tau."""
+        X = np.asarray(X, dtype=float)
+        pos = X[..., [0, 1, 4]]
+        vel = np.stack(
+            [X[..., 2] * np.sin(X[..., 3]), X[..., 2] * np.cos(X[..., 3]), X[..., 5]], axis=-1
+        )
+        return pos, vel
+
+    def kinematic_state(self, x: np.ndarray) -> np.ndarray:
+        """The state itself: the obstacles' layout ``[x, y, v, psi, z, lambda]`` is eq. 3's
+        (psi unwrapped, as the state carries it)."""
+        return np.array(x, dtype=float)
+
+    def state_from_kinematics(
+        self, position: np.ndarray, speed: float, heading: float, climb_rate: float
+    ) -> np.ndarray:
+        """``[x, y, v, psi, z, lambda]`` (section 2.2) from a position, speed, heading and
+        climb rate."""
+        p = np.asarray(position, dtype=float)
+        return np.array([p[0], p[1], speed, heading, p[2], climb_rate], dtype=float)
+
+    def speed_bounds(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Table 5's horizontal ``(v_min, v_max)`` and vertical ``(lambda_min, lambda_max)``
+        speed ranges (m/s)."""
+        return (self.v_min, self.v_max), (self.lambda_min, self.lambda_max)
+
+    def max_speed(self) -> float:
+        """``hypot(v_max, max |lambda|)`` (m/s, Table 5: 15.8): eq. 3 moves the position by
+        ``tau (v sin psi, v cos psi, lambda)`` per sample."""
+        return float(np.hypot(self.v_max, max(abs(self.lambda_min), abs(self.lambda_max))))
+
+    def brake_control(self, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float) -> np.ndarray:
+        """Slowest admissible speed, current yaw, level off.
+
+        The speed command at the bottom of eq. 5's box, the yaw command of
+        :meth:`hold_control` (clipped into the box), and the altitude command of the box that
+        brings the vertical motion of the following sample closest to zero (the vertical
+        response of eq. 3 is affine in it: the root of the affine displacement, clipped).
+        """
+        x = np.asarray(x, dtype=float)
+        u = np.clip(self.hold_control(x), lo, hi)
+        u[0] = lo[0]
+
+        def climb(zc: float) -> float:
+            x1 = self.step_batch(x, np.array([u[0], u[1], zc]), dt)
+            return float(self.step_batch(x1, self.hold_control(x1), dt)[4] - x1[4])
+
+        d_lo, d_hi = climb(lo[2]), climb(hi[2])
+        if np.isfinite(d_lo) and np.isfinite(d_hi) and d_lo != d_hi:
+            u[2] = lo[2] + np.clip(d_lo / (d_lo - d_hi), 0.0, 1.0) * (hi[2] - lo[2])
+        return u
+
+    def state_limit_violations(
+        self, states: np.ndarray, controls: np.ndarray, dt: float, tol: float
+    ) -> dict[str, int]:
+        """Samples outside the Table 5 bounds and rate limits (eq. 5, forward differences of
+        the states over tau); yaw bounds only when enforced. ``controls`` is not read."""
+        v, psi, lam = states[..., 2], states[..., 3], states[..., 5]
+        rv = np.diff(v, axis=0) / dt
+        rpsi = np.diff(psi, axis=0) / dt
+        rl = np.diff(lam, axis=0) / dt
+        out = {
+            "v_bounds": int(np.sum((v < self.v_min - tol) | (v > self.v_max + tol))),
+            "lambda_bounds": int(
+                np.sum((lam < self.lambda_min - tol) | (lam > self.lambda_max + tol))
+            ),
+            "dv_rate": int(np.sum(np.abs(rv) > self.dv_max + tol)),
+            "dpsi_rate": int(np.sum(np.abs(rpsi) > self.dpsi_max + tol)),
+            "dlambda_rate": int(np.sum(np.abs(rl) > self.dlambda_max + tol)),
+        }
+        if self.enforce_yaw_bounds:
+            out["psi_bounds"] = int(np.sum((psi < self.psi_min - tol) | (psi > self.psi_max + tol)))
+        out["total"] = int(sum(out.values()))
+        return out
+
     def hold_control(self, x: np.ndarray) -> np.ndarray:
         """Hold speed, yaw and altitude: ``[v, psi, z + beta_z lambda / beta_lambda]``.
 

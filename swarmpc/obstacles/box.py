@@ -254,7 +254,7 @@ class Box(Obstacle):
         Parameters
         ----------
         state
-            UAV state ``[x, y, v, psi, z, lambda]`` (m, m, m/s, rad, m, m/s) of the
+            UAV kinematic state ``[x, y, v_h, psi, z, v_z]`` (m, m, m/s, rad, m, m/s) of the
             semi-decoupled model.
         settings
             :class:`swarmpc.framework.settings.MPCSettings`.

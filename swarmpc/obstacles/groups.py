@@ -263,7 +263,7 @@ class ObstacleGroups:
         Parameters
         ----------
         state
-            UAV state ``[x, y, v, psi, z, lambda]`` (m, m, m/s, rad, m, m/s) at time k.
+            UAV kinematic state ``[x, y, v_h, psi, z, v_z]`` (m, m, m/s, rad, m, m/s) at time k.
         t
             Time (s) of sample k (where moving obstacles are).
         settings

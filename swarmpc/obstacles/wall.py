@@ -265,7 +265,7 @@ def segment_avoidance(
     env
         The slab.
     state
-        UAV state ``[x, y, v, psi, z, lambda]`` (m, m, m/s, rad, m, m/s).
+        UAV kinematic state ``[x, y, v_h, psi, z, v_z]`` (m, m, m/s, rad, m, m/s).
     a_ref
         Abscissa (m along the centre line) where the velocity ray meets the slab; clipped to
         ``[0, length]``.
@@ -623,7 +623,7 @@ class Wall(Obstacle):
         Parameters
         ----------
         state
-            UAV state ``[x, y, v, psi, z, lambda]`` (m, m, m/s, rad, m, m/s) of the
+            UAV kinematic state ``[x, y, v_h, psi, z, v_z]`` (m, m, m/s, rad, m, m/s) of the
             semi-decoupled model.
         settings
             :class:`swarmpc.framework.settings.MPCSettings`.

@@ -1,0 +1,156 @@
+"""The motion-model seam: the framework reads a state only through the model's hooks, so a
+model with another state layout (the shipped point mass, a 4-state plugin whose velocity is
+not a state) flies, is certified, plotted and written like the paper's."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+
+import numpy as np
+import plugin_fixtures as pf
+import pytest
+from course_helpers import WINDOW_WALL, course
+
+from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.figures import load_result
+from swarmpc.framework.results import trajectory_columns, write_results
+from swarmpc.framework.scenario import dump_scenario, load_scenario
+from swarmpc.framework.simulator import simulate
+from swarmpc.framework.uav_controller import UAVController, max_step_displacement
+from swarmpc.framework.verify import verify_result
+from swarmpc.models.double_integrator import DoubleIntegratorModel
+from swarmpc.models.semi_decoupled import SemiDecoupledModel
+from swarmpc.solvers.pio_family import APCMPIO
+
+
+def test_the_paper_models_kinematic_state_is_its_own_state():
+    """Obstacles read ``[x, y, v_h, psi, z, v_z]``: for eq. 3 that is the state, bit for bit
+    (psi unwrapped), so the paper's activations are unchanged."""
+    m = SemiDecoupledModel()
+    x = np.array([3.0, -4.0, 11.0, 7.5, 20.0, -1.5])  # psi beyond 2 pi stays as it is
+    assert np.array_equal(m.kinematic_state(x), x)
+    pos, vel = m.kinematics(x)
+    assert np.array_equal(pos, [3.0, -4.0, 20.0])
+    assert np.allclose(vel, [11.0 * math.sin(7.5), 11.0 * math.cos(7.5), -1.5], rtol=0, atol=1e-12)
+    assert m.max_speed() == pytest.approx(math.hypot(15.0, 5.0))
+
+
+def test_the_point_mass_hooks_against_independent_formulas():
+    m = DoubleIntegratorModel()
+    x = np.array([1.0, 2.0, 3.0, -6.0, 8.0, 1.5])
+    assert np.allclose(m.kinematic_state(x), [1.0, 2.0, 10.0, math.atan2(-6.0, 8.0), 3.0, 1.5])
+    # the inverse used for a scenario's [[uavs]] rows
+    back = m.state_from_kinematics(np.array([1.0, 2.0, 3.0]), 10.0, math.atan2(-6.0, 8.0), 1.5)
+    assert np.allclose(back, x)
+    # forward Euler of p'' = a over tau = 0.5 s: the position moves with v(k), so the path
+    # between samples is the straight segment the continuous checks certify
+    u = np.array([1.0, -2.0, 0.5])
+    xn = m.step_batch(x, u, 0.5)
+    assert np.allclose(xn[:3], x[:3] + 0.5 * x[3:])
+    assert np.allclose(xn[3:], x[3:] + 0.5 * u)
+    # braking: the decelerating command at the bounds, as the safety continuation uses it
+    lo, hi = m.admissible_box(x, 0.5)
+    assert np.allclose(m.brake_control(x, lo, hi, 0.5), [4.0, -4.0, -3.0])
+
+
+def test_a_model_without_a_speed_bound_culls_nothing():
+    """Culling uses the model's max_speed; a plugin that declares none gets no culling (the
+    old rule assumed the paper's 15 m/s for every model: a faster model lost its obstacles)."""
+    assert max_step_displacement(pf.IntegratorModel(), 0.5) == math.inf
+    assert max_step_displacement(DoubleIntegratorModel(v_max=30.0, vz_max=0.5), 0.5) == (
+        pytest.approx(0.5 * math.sqrt(30.0**2 + 30.0**2 + 0.5**2))
+    )
+
+
+def test_initial_speeds_are_checked_against_the_models_bounds():
+    di = {"kind": "double_integrator", "v_max_mps": 12.0}
+    with pytest.raises(ConfigurationError) as err:
+        course([], model=di, v=13.0)
+    assert str(err.value) == (
+        "uavs[0].v_mps: must be inside the model's speed bounds [0, 12] m/s, got 13.0"
+    )
+    with pytest.raises(ConfigurationError, match=r"model\.a_max_mps2: must be > 0"):
+        course([], model={"kind": "double_integrator", "a_max_mps2": 0.0})
+    with pytest.raises(ConfigurationError, match=r"model\.v_max: unknown key.*'v_max_mps'"):
+        course([], model={"kind": "double_integrator", "v_max": 12.0})
+
+
+def test_a_point_mass_scenario_round_trips_through_its_file(tmp_path):
+    sc = course([], model={"kind": "double_integrator"}, n=2, v=9.0)
+    assert np.allclose(sc.initial_states[0], [-5.0, 0.0, 12.0, 0.0, 9.0, 0.0])
+    path = tmp_path / "di.toml"
+    path.write_text(dump_scenario(sc), encoding="utf-8")
+    again = load_scenario(str(path))
+    assert again.model == sc.model
+    assert np.array_equal(again.initial_states, sc.initial_states)
+
+
+def test_a_model_whose_velocity_is_not_a_state_flies_next_to_every_obstacle_kind():
+    """The 4-state integrator of the plugin fixtures (x, y, z, psi; velocity = control) next
+    to a sphere, a cylinder, a hemisphere, a yawed box and a wall with an opening: the
+    activations read its kinematic state and the controller applies finite controls in its
+    box (``Sphere.activation`` used to unpack the state as eq. 3's six components)."""
+    obstacles = [
+        {"kind": "sphere", "x_m": 12.0, "y_m": 30.0, "z_m": 12.0, "radius_m": 5.0},
+        {"kind": "cylinder", "x_m": -12.0, "y_m": 25.0, "radius_m": 4.0, "height_m": 30.0},
+        {"kind": "hemisphere", "x_m": 0.0, "y_m": 70.0, "z_m": 0.0, "radius_m": 6.0},
+        {
+            "kind": "box",
+            "x_m": 15.0,
+            "y_m": 10.0,
+            "half_width_x_m": 3.0,
+            "half_width_y_m": 2.0,
+            "z_max_m": 30.0,
+            "yaw_deg": 30.0,
+        },
+        {**WINDOW_WALL, "y0_m": 40.0, "y1_m": 40.0},
+    ]
+    sc = course(obstacles, n=1, duration=3.0, v=6.0)
+    model = pf.IntegratorModel(u_max=4.0)
+    x0 = np.array([model.state_from_kinematics(np.array([0.0, 0.0, 12.0]), 6.0, 0.0, 0.0)])
+    sc = dataclasses.replace(sc, model=model, initial_states=x0)
+    run = simulate(sc)
+    U = run.controls[: run.steps_done]
+    assert U.shape == (6, 1, 4) and np.all(np.isfinite(U))
+    assert np.all(np.abs(U) <= 4.0 + 1e-9)
+    assert np.all(np.isfinite(run.states))
+    assert run.states[-1, 0, 1] > 5.0  # it moved along the course
+
+
+def test_the_priority_claim_reads_the_leader_in_its_own_layout_for_any_model():
+    sc = course([], duration=2.0)
+    model = pf.IntegratorModel()
+    ctrl = UAVController(
+        uav_id=0, model=model, obstacles=(), settings=sc.mpc, solver=APCMPIO(), dt=0.5
+    )
+    leader = np.array([3.0, 4.0, 10.0, 0.0, 12.0, 0.0])  # [x, y, v, psi, z, lambda]
+    x = np.array([0.0, 0.0, 12.0, 0.0])
+    ref = np.zeros((ctrl.max_horizon + 1, 4))
+    claim = ctrl.priority_claim(x, ref, leader)
+    assert claim.dist_leader == pytest.approx(5.0)
+
+
+def test_a_point_mass_flies_the_thin_wall_window_and_is_certified(tmp_path):
+    """The paper's controller, safety layer, verify and figures with a second state layout:
+    a point mass at 12 m/s through a 7 m window of a 0.3 m wall, every step clear."""
+    di = {"kind": "double_integrator"}
+    sc = course([WINDOW_WALL], n=1, duration=12.0, model=di, workspace={"z_min_m": 0.0})
+    run = simulate(sc)
+    out = tmp_path / "di"
+    write_results(run, out, figures=True)
+    cert = verify_result(out)
+    assert cert.passed, cert.text()
+    assert run.states[-1, 0, 1] > 110.0  # through the window
+    with (out / "trajectory.csv").open(newline="") as fh:
+        header = next(csv.reader(fh))
+    assert tuple(header) == trajectory_columns(sc.model)
+    assert header[2:11] == ["x", "y", "z", "vx", "vy", "vz", "ax_cmd", "ay_cmd", "az_cmd"]
+    # the state figures draw the horizontal speed, heading and climb rate of the point mass
+    res = load_result(out)
+    tr = res.uavs[0]
+    assert np.allclose(tr["v"], np.hypot(tr["vx"], tr["vy"]))
+    assert np.allclose(tr["lambda"], tr["vz"])
+    assert res.scenario.limits.v_max == 15.0 and math.isnan(res.scenario.limits.dv_max)
+    assert (out / "figures" / "states.png").is_file()
