@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from swarmpc.cli import main
+from swarmpc.framework.errors import ConfigurationError, PluginError
 from swarmpc.framework.scenario import load_scenario
 from swarmpc.framework.simulator import simulate
 from swarmpc.validation.closed_loop import TIME_COLUMNS, run_closed_loop
@@ -197,6 +198,23 @@ def test_skip_closed_loop_writes_the_same_instance_part_only(report, tmp_path, c
     doc = json.loads((tmp_path / "validation.json").read_text())
     assert doc["closed_loop"]["seeds"] == [] and doc["closed_loop"]["solvers"] == {}
     assert "Skipped (`--skip-closed-loop`)" in (tmp_path / "report.md").read_text()
+
+
+def test_a_script_calling_the_library_gets_the_cli_report(report, tmp_path):
+    """``swarmpc.validation.validate`` is what the CLI runs: the same rows for the same
+    scenario, solvers and steps (the same-instance part here), and the returned document is
+    the file it wrote."""
+    from swarmpc.validation import validate
+
+    sc = load_scenario(None, [SHORT])
+    doc = validate(sc, solvers=SOLVERS, every=4, closed_loop=False, out=tmp_path)
+    assert time_free(tmp_path / "instances.csv") == time_free(report / "instances.csv")
+    assert doc == json.loads((tmp_path / "validation.json").read_text())
+    assert doc["closed_loop"]["solvers"] == {}
+    with pytest.raises(ConfigurationError, match=r"^seeds: must be an integer >= 1, got 0$"):
+        validate(sc, solvers=SOLVERS, seeds=0, out=tmp_path)
+    with pytest.raises(PluginError, match=r"^solvers: unknown solver 'apcmpoi'"):
+        validate(sc, solvers=["apcmpoi"], out=tmp_path)
 
 
 # --- executors ------------------------------------------------------------------------------

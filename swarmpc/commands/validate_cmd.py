@@ -22,10 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework.errors import ConfigurationError, PluginError
-
-#: number of progress reports of the same-instance part
-PROGRESS_CHUNKS = 10
+from swarmpc.framework.errors import ConfigurationError
 
 
 class _Progress:
@@ -49,7 +46,7 @@ def _positive(value: Any, option: str) -> int:
 
 def solver_names(text: str) -> list[str]:
     """The ``--solvers`` list, checked against the solver registry (order kept, duplicates
-    dropped).
+    dropped; :func:`swarmpc.validation.campaign.check_solvers`).
 
     Raises
     ------
@@ -58,19 +55,9 @@ def solver_names(text: str) -> list[str]:
     PluginError
         An unknown or broken solver (the message lists the known solvers).
     """
-    from swarmpc.framework.registry import solvers
+    from swarmpc.validation.campaign import check_solvers
 
-    names = list(dict.fromkeys(s.strip() for s in str(text).split(",") if s.strip()))
-    if not names:
-        raise ConfigurationError(
-            f"must name at least one solver; known: {', '.join(solvers.names())}", "--solvers"
-        )
-    for name in names:
-        try:
-            solvers.get(name)
-        except PluginError as exc:
-            raise PluginError(f"--solvers: {exc}") from None
-    return names
+    return check_solvers(str(text).split(","), "--solvers")
 
 
 def command_line(args: Any, out: Path) -> str:
@@ -110,29 +97,6 @@ def _out_dir(args: Any, scenario_name: str) -> Path:
     except OSError as exc:
         raise ConfigurationError(f"cannot create {out}: {exc.strerror or exc}", "--out") from None
     return out
-
-
-def _same_instances(
-    insts: Sequence[Any], names: Sequence[str], executor: Any, prime: bool, say: _Progress
-) -> list[dict[str, Any]]:
-    """:func:`~swarmpc.validation.same_instance.compare` in chunks (for progress).
-
-    The rows do not depend on the chunking (every task is seeded by its instance index).
-    ``prime``: solve the first instance in this process before the pool starts, so that forked
-    workers inherit every solver's compiled kernels.
-    """
-    from swarmpc.validation.same_instance import compare
-
-    rows: list[dict[str, Any]] = []
-    start = 0
-    if prime and insts:
-        rows += compare(insts[:1], names)
-        start = 1
-    size = max(1, math.ceil(len(insts) / PROGRESS_CHUNKS))
-    for i in range(start, len(insts), size):
-        rows += compare(insts[i : i + size], names, executor=executor, chunksize=1)
-        say(f"same instances: {min(i + size, len(insts))}/{len(insts)} re-solved")
-    return rows
 
 
 def _print_tables(doc: dict[str, Any], names: Sequence[str], path: Path) -> None:
@@ -251,17 +215,11 @@ def _fault_sweep(args: Any) -> int:
 
 
 def cmd_validate(args: Any) -> int:
-    """Run the comparisons and write the report directory; exit code 0."""
+    """Parse the options, run :func:`swarmpc.validation.campaign.validate` and print a short
+    table; exit code 0."""
     from swarmpc.framework.scenario import load_scenario
-    from swarmpc.validation.closed_loop import run_closed_loop, summarise_run
-    from swarmpc.validation.executors import (
-        check_workers,
-        describe,
-        inherits_parent_state,
-        make_executor,
-    )
-    from swarmpc.validation.instances import record_instances
-    from swarmpc.validation.report import write_report
+    from swarmpc.validation.campaign import validate
+    from swarmpc.validation.executors import check_workers, describe, make_executor
 
     if args.faults:
         return _fault_sweep(args)
@@ -275,55 +233,19 @@ def cmd_validate(args: Any) -> int:
     names = solver_names(args.solvers)
     sc = load_scenario(args.scenario, args.set)
     out = _out_dir(args, sc.name)
-    say = _Progress(args.quiet)
-    where = describe(args.workers, args.scheduler)
-    t0 = time.perf_counter()
-    rows: list[dict[str, Any]] = []
-    runs: list[Any] = []
     with make_executor(args.workers, args.scheduler) as ex:
-        known = {}
-        if not args.skip_instances:
-            say(
-                f"recording the MPC instances of {sc.name} ({sc.n_steps} steps, apcmpio, "
-                f"steps k = 0, {every}, {2 * every}, ...)"
-            )
-            insts, rec = record_instances(sc, solver_name="apcmpio", every=every)
-            if "apcmpio" in names and 0 <= rec.seed < n_seeds:
-                known[("apcmpio", rec.seed)] = summarise_run(rec)  # the same run, not redone
-            say(
-                f"{len(insts)} instances; re-solving with {', '.join(names)} and the "
-                f"multi-start IPOPT reference ({where})"
-            )
-            rows = _same_instances(insts, names, ex, inherits_parent_state(ex), say)
-        if not args.skip_closed_loop:
-            total = len(names) * n_seeds
-            done = [len(known)]
-
-            def tick(run: Any) -> None:
-                done[0] += 1
-                say(
-                    f"closed loop {done[0]}/{total}: {run.solver} seed {run.seed}, total "
-                    f"objective {run.metrics['total_objective']:.6g}"
-                )
-
-            say(f"closed loops: {len(names)} solver(s) x {n_seeds} seed(s) ({where})")
-            runs = run_closed_loop(
-                sc, names, range(n_seeds), executor=ex, known=known, on_done=tick
-            )
-    meta = {
-        "every": every,
-        "executor": where,
-        "wall_time_s": time.perf_counter() - t0,
-        "solvers": names,
-    }
-    doc = write_report(
-        out,
-        scenario_name=sc.name,
-        rows=rows,
-        runs=runs,
-        seeds=list(range(n_seeds)),
-        command=command_line(args, out),
-        meta=meta,
-    )
+        doc = validate(
+            sc,
+            solvers=names,
+            out=out,
+            seeds=n_seeds,
+            every=every,
+            instances=not args.skip_instances,
+            closed_loop=not args.skip_closed_loop,
+            executor=ex,
+            executor_description=describe(args.workers, args.scheduler),
+            command=command_line(args, out),
+            progress=_Progress(args.quiet),
+        )
     _print_tables(doc, names, out)
     return 0

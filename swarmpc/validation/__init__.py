@@ -1,1 +1,27 @@
-"""Validation: the same MPC instances solved by every solver, and closed-loop comparisons."""
+"""Validation: the same MPC instances solved by every solver, closed-loop comparisons, and the
+safety and fault sweeps.
+
+The library API the CLI calls (imported on first use, so ``import swarmpc.validation`` stays
+light): :func:`validate` (``swarmpc validate``), :func:`safety_sweep` (``swarmpc sweep
+safety``) and :func:`fault_sweep` (``swarmpc validate --faults``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["fault_sweep", "safety_sweep", "validate"]
+
+_API = {
+    "validate": "swarmpc.validation.campaign",
+    "safety_sweep": "swarmpc.validation.sweeps",
+    "fault_sweep": "swarmpc.validation.sweeps",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        import importlib
+
+        return getattr(importlib.import_module(_API[name]), name)
+    raise AttributeError(f"module 'swarmpc.validation' has no attribute {name!r}")
