@@ -29,6 +29,11 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.framework.columns import (  # noqa: F401  (TRAJECTORY_COLUMNS: public here too)
+    COMMON_COLUMNS,
+    LEADER_COLUMNS,
+    TRAJECTORY_COLUMNS,
+)
 from swarmpc.framework.errors import ConfigurationError, PluginError
 from swarmpc.framework.lazy import require
 from swarmpc.framework.workspace import KEYS as WORKSPACE_KEYS
@@ -62,18 +67,8 @@ __all__ = [
     "uav_colour",
 ]
 
-TRAJECTORY_COLUMNS = (
-    "t,uav,x,y,z,v,psi,lambda,v_cmd,psi_cmd,z_cmd,x_ref,y_ref,z_ref,psi_ref,"
-    "horizon,priority,solver,status,safety,cost,violation,solve_time_s"
-).split(",")
-#: the columns every model's ``trajectory.csv`` has (the states and controls depend on it)
-COMMON_COLUMNS = (
-    "t,uav,x,y,z,x_ref,y_ref,z_ref,psi_ref,horizon,priority,solver,status,safety,cost,"
-    "violation,solve_time_s"
-).split(",")
 #: the kinematic columns the state figures draw (the paper model's own state columns)
 KINEMATIC_COLUMNS = ("v", "psi", "lambda")
-LEADER_COLUMNS = ("t", "x", "y", "z", "v", "psi", "lambda")
 _TEXT_COLUMNS = ("uav", "solver", "status", "safety")
 #: UAV1..UAV6 as in the paper; further UAVs cycle through the extra colours
 UAV_COLOURS = ("purple", "tab:cyan", "blue", "red", "green", "magenta")

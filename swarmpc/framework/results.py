@@ -18,56 +18,14 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.framework.columns import (  # noqa: F401  (TRAJECTORY_COLUMNS: public here too)
+    LEADER_COLUMNS,
+    TRAJECTORY_COLUMNS,
+    state_column_order,
+    trajectory_columns,
+)
 from swarmpc.framework.metrics import run_metrics
 from swarmpc.framework.simulator import RunResult
-
-#: columns after the state and control columns of ``trajectory.csv``
-RECORD_COLUMNS = (
-    "x_ref",
-    "y_ref",
-    "z_ref",
-    "psi_ref",
-    "horizon",
-    "priority",
-    "solver",
-    "status",
-    "safety",
-    "cost",
-    "violation",
-    "solve_time_s",
-)
-
-
-def state_column_order(model: Any) -> tuple[int, ...]:
-    """State indices in the column order of ``trajectory.csv``: the position (x, y, z) first,
-    then the other states in the model's order (the paper's model: x, y, z, v, psi, lambda)."""
-    pos = tuple(model.position_indices)
-    return (*pos, *(i for i in range(len(model.state_names)) if i not in pos))
-
-
-def trajectory_columns(model: Any) -> tuple[str, ...]:
-    """Header of ``trajectory.csv`` for a motion model: ``t, uav``, the state names
-    (:func:`state_column_order`), the control names, then :data:`RECORD_COLUMNS`."""
-    names = tuple(model.state_names)
-    states = tuple(names[i] for i in state_column_order(model))
-    return ("t", "uav", *states, *model.control_names, *RECORD_COLUMNS)
-
-
-#: ``trajectory.csv`` of the paper's model (eq. 3: x, y, z, v, psi, lambda; v_cmd, psi_cmd, z_cmd)
-TRAJECTORY_COLUMNS = (
-    "t",
-    "uav",
-    "x",
-    "y",
-    "z",
-    "v",
-    "psi",
-    "lambda",
-    "v_cmd",
-    "psi_cmd",
-    "z_cmd",
-    *RECORD_COLUMNS,
-)
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:
@@ -130,7 +88,7 @@ def leader_csv(run: RunResult) -> str:
     """Virtual leader table ``t, x, y, z, v, psi, lambda``."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(("t", "x", "y", "z", "v", "psi", "lambda"))
+    w.writerow(LEADER_COLUMNS)
     for k in range(run.steps_done + 1):
         s = run.leader[k]
         w.writerow([_fmt(run.times[k]), *(_fmt(v) for v in (s[0], s[1], s[4], s[2], s[3], s[5]))])
