@@ -1,0 +1,89 @@
+"""The package's layering, read from its source: module-level imports form no cycle, the core
+(the problem definition and the plugin contracts) imports nothing above it, and the built-in
+plugins (models, obstacles, solvers) import only the core and each other."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import swarmpc
+
+ROOT = Path(swarmpc.__file__).parent
+#: the problem definition and the plugin contracts: what every plugin may import
+CORE = {
+    f"swarmpc.framework.{name}"
+    for name in (
+        "columns",
+        "compile_cache",
+        "errors",
+        "geometry",
+        "kernel",
+        "lazy",
+        "mathops",
+        "problem",
+        "protocols",
+        "settings",
+        "workspace",
+    )
+} | {"swarmpc.framework"}
+PLUGINS = ("swarmpc.models", "swarmpc.obstacles", "swarmpc.solvers")
+
+
+def module_imports() -> dict[str, set[str]]:
+    """Module -> the swarmpc modules it imports at module level (not inside functions, where
+    an import is deferred on purpose: heavy optional dependencies, or a plugin the
+    controller names)."""
+    names = {}
+    for path in ROOT.rglob("*.py"):
+        parts = path.relative_to(ROOT.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        names[name] = path
+    graph: dict[str, set[str]] = {name: set() for name in names}
+    for name, path in names.items():
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                targets = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            else:
+                continue
+            graph[name] |= {t for t in targets if t in names and t != name}
+    return graph
+
+
+def test_module_level_imports_have_no_cycle():
+    graph = module_imports()
+    state: dict[str, int] = {}
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return [*path[path.index(nxt) :], nxt]
+            if nxt not in state and (cycle := visit(nxt)):
+                return cycle
+        path.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            cycle = visit(node)
+            assert cycle is None, " -> ".join(cycle)
+    assert len(graph) > 50  # the walk saw the package
+
+
+def test_the_core_imports_nothing_above_it():
+    graph = module_imports()
+    for name in sorted(CORE):
+        assert graph[name] <= CORE, (name, sorted(graph[name] - CORE))
+
+
+def test_the_builtin_plugins_import_only_the_core_and_each_other():
+    graph = module_imports()
+    for name in sorted(n for n in graph if n.startswith(PLUGINS)):
+        above = {t for t in graph[name] if t not in CORE and not t.startswith(PLUGINS)}
+        assert not above, (name, sorted(above))
