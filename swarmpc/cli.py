@@ -27,6 +27,7 @@ _COMMANDS = {
     "plot": "swarmpc.commands.run_cmd:cmd_plot",
     "animate": "swarmpc.commands.animate_cmd:cmd_animate",
     "validate": "swarmpc.commands.validate_cmd:cmd_validate",
+    "reproduce": "swarmpc.commands.reproduce_cmd:cmd_reproduce",
     "verify": "swarmpc.commands.verify_cmd:cmd_verify",
     "sweep": "swarmpc.commands.sweep_cmd:cmd_sweep",
     "cache": "swarmpc.commands.cache_cmd:cmd_cache",
@@ -120,6 +121,17 @@ def build_parser() -> argparse.ArgumentParser:
         "default the scenario's",
     )
     va.add_argument("--quiet", action="store_true", help="no progress output")
+
+    rp = sub.add_parser(
+        "reproduce", help="measure every checkable claim of the paper's section 5 (report.md)"
+    )
+    rp.add_argument("scenario", nargs="?", default=None, help="TOML file or shipped name")
+    rp.add_argument("--seeds", type=int, default=3, help="closed-loop seeds per solver (>= 1)")
+    rp.add_argument("--every", type=int, default=10, help="same instances every N-th step")
+    rp.add_argument("--out", default="reproduce", help="report directory (default: reproduce)")
+    rp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    rp.add_argument("--workers", type=int, default=None, help="local worker processes (>= 1)")
+    rp.add_argument("--quiet", action="store_true", help="no progress output")
 
     ve = sub.add_parser("verify", help="re-simulate a result directory and certify its safety")
     ve.add_argument("directory")

@@ -28,14 +28,15 @@ from swarmpc.framework.errors import ConfigurationError
 class _Progress:
     """Progress lines on stderr (nothing with ``--quiet``)."""
 
-    def __init__(self, quiet: bool) -> None:
+    def __init__(self, quiet: bool, command: str = "validate") -> None:
         self.quiet = quiet
+        self.command = command
         self.t0 = time.perf_counter()
 
     def __call__(self, message: str) -> None:
         if not self.quiet:
             el = time.perf_counter() - self.t0
-            print(f"swarmpc validate [{el:7.1f} s] {message}", file=sys.stderr, flush=True)
+            print(f"swarmpc {self.command} [{el:7.1f} s] {message}", file=sys.stderr, flush=True)
 
 
 def _positive(value: Any, option: str) -> int:
