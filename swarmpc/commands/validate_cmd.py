@@ -39,12 +39,6 @@ class _Progress:
             print(f"swarmpc {self.command} [{el:7.1f} s] {message}", file=sys.stderr, flush=True)
 
 
-def _positive(value: Any, option: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ConfigurationError(f"must be an integer >= 1, got {value!r}", option)
-    return value
-
-
 def solver_names(text: str) -> list[str]:
     """The ``--solvers`` list, checked against the solver registry (order kept, duplicates
     dropped; :func:`swarmpc.validation.campaign.check_solvers`).
@@ -92,12 +86,9 @@ def command_line(args: Any, out: Path) -> str:
 
 
 def _out_dir(args: Any, scenario_name: str) -> Path:
-    out = Path(args.out) if args.out else Path("validation") / scenario_name
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigurationError(f"cannot create {out}: {exc.strerror or exc}", "--out") from None
-    return out
+    from swarmpc.validation.campaign import report_dir
+
+    return report_dir(Path(args.out) if args.out else Path("validation") / scenario_name, "--out")
 
 
 def _print_tables(doc: dict[str, Any], names: Sequence[str], path: Path) -> None:
@@ -219,13 +210,13 @@ def cmd_validate(args: Any) -> int:
     """Parse the options, run :func:`swarmpc.validation.campaign.validate` and print a short
     table; exit code 0."""
     from swarmpc.framework.scenario import load_scenario
-    from swarmpc.validation.campaign import validate
+    from swarmpc.validation.campaign import positive_int, validate
     from swarmpc.validation.executors import check_workers, describe, make_executor
 
     if args.faults:
         return _fault_sweep(args)
-    n_seeds = _positive(args.seeds, "--seeds")
-    every = _positive(args.every, "--every")
+    n_seeds = positive_int(args.seeds, "--seeds")
+    every = positive_int(args.every, "--every")
     check_workers(args.workers)
     if args.skip_closed_loop and args.skip_instances:
         raise ConfigurationError(

@@ -60,10 +60,22 @@ def check_solvers(names: Iterable[str], option: str = "solvers") -> list[str]:
     return out
 
 
-def _positive(value: Any, option: str) -> int:
+def positive_int(value: Any, option: str) -> int:
+    """``value`` if it is an integer >= 1, else a ConfigurationError naming ``option``."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ConfigurationError(f"must be an integer >= 1, got {value!r}", option)
     return value
+
+
+def report_dir(out: str | Path, option: str = "out") -> Path:
+    """The report directory ``out``, created (a ConfigurationError naming ``option`` when it
+    cannot be)."""
+    path = Path(out)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigurationError(f"cannot create {path}: {exc.strerror or exc}", option) from None
+    return path
 
 
 def same_instances(
@@ -156,16 +168,12 @@ def validate(
     from swarmpc.validation.instances import record_instances
     from swarmpc.validation.report import write_report
 
-    n_seeds = _positive(seeds, "seeds")
-    every = _positive(every, "every")
+    n_seeds = positive_int(seeds, "seeds")
+    every = positive_int(every, "every")
     if not (instances or closed_loop):
         raise ConfigurationError("nothing to do: both parts are off", "instances")
     names = check_solvers(solvers)
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigurationError(f"cannot create {out}: {exc.strerror or exc}", "out") from None
+    out = report_dir(out)
     ex = executor if executor is not None else SerialExecutor()
     where = executor_description or ("in this process" if executor is None else str(ex))
     say = progress or (lambda _message: None)

@@ -20,7 +20,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework.errors import ConfigurationError
 from swarmpc.validation.report import FIG22_SOLVERS
 
 #: the paper's figures checked (section 5; Table 9 for the solve time)
@@ -293,16 +292,11 @@ def reproduce(
     """
     from swarmpc.framework.results import write_results
     from swarmpc.framework.simulator import simulate
-    from swarmpc.validation.campaign import validate
+    from swarmpc.validation.campaign import positive_int, report_dir, validate
 
-    for name, value in (("seeds", seeds), ("every", every)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ConfigurationError(f"must be an integer >= 1, got {value!r}", name)
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigurationError(f"cannot create {out}: {exc.strerror or exc}", "out") from None
+    positive_int(seeds, "seeds")
+    positive_int(every, "every")
+    out = report_dir(out)
     say = progress or (lambda _message: None)
     t0 = time.perf_counter()
     say(f"flying {scenario.name} with apcmpio, seed 0")
