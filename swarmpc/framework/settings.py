@@ -135,6 +135,18 @@ class MPCSettings:
         changed) its fixed altitude commands can break eq. 5's rate rows, which no xy control
         can repair, and the xy search then has no feasible candidate at all. False: the shifted
         plan as it is (the paper's wording).
+    semi_order
+        Order of the subproblems of the semi-decoupled solve (section 4.2; the xy
+        subproblem frees the controls of the xy cost, the z subproblem those of the z cost,
+        eqs. 21-22). ``"xy_z"`` (default, the paper's order): xy with the altitude commands of
+        the shifted previous plan, then z with the new xy commands. ``"z_xy"``: z first with
+        the xy commands of the shifted previous plan, then xy with the new altitude commands.
+        ``"leap_z_first"``: z first when an altitude term (a leap, eqs. 13, 15, 18) is on at
+        this step, else xy first. ``"xy_z_xy"``: the paper's order, then xy once more with
+        the new altitude commands. Measured with ``benchmarks/semi_decoupled.py`` (paper
+        scenario, APCMPIO, seeds 0-9): ``z_xy`` forms the hexagon at 8.5 s and the triangle
+        at 16.5 s (medians) with a closed-loop objective of 101540 [100372, 104550]; the
+        paper's order 9 s, 19.5 s and 220164 [107475, 393530] (README, validation section).
     coordination
         ``"sequential"`` (default, the paper's reading): the UAVs of a step solve in priority
         order, each against the plans the higher-priority UAVs made at this step.
@@ -184,6 +196,7 @@ class MPCSettings:
     safety_repair_solver: str = "apcmpio"
     warm_start_projection: bool = True
     coordination: Literal["sequential", "synchronous"] = "sequential"
+    semi_order: Literal["xy_z", "z_xy", "leap_z_first", "xy_z_xy"] = "xy_z"
 
     def __post_init__(self) -> None:
         def positive_int(name: str) -> None:
@@ -251,6 +264,7 @@ class MPCSettings:
             "intrusion_rule": ("no_growth", "strict"),
             "safety_layer": ("manoeuvres", "off"),
             "coordination": ("sequential", "synchronous"),
+            "semi_order": ("xy_z", "z_xy", "leap_z_first", "xy_z_xy"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:

@@ -66,7 +66,7 @@ from swarmpc.framework.errors import (
 )
 from swarmpc.framework.leader import LEADER_POSITION
 from swarmpc.framework.priority import horizon_for, priority_order, threat_level
-from swarmpc.framework.problem import Evaluation, MPCProblem, cost_weights
+from swarmpc.framework.problem import Evaluation, MPCProblem, control_parts, cost_weights
 from swarmpc.framework.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
 from swarmpc.framework.settings import MPCSettings
 from swarmpc.framework.workspace import UNBOUNDED, Workspace
@@ -649,17 +649,16 @@ class UAVController:
         t0 = time.perf_counter()
         results: list[SolveResult] = []
         if self.decoupling == "semi":
-            # xy subproblem first, with the altitude commands of the shifted previous plan;
-            # then z with the new xy commands (section 4.2, semi-decoupled model)
-            pxy = self._problem(base, free=(0, 1), ufix=warm, tag=(i, "xy"))
-            self._record(pxy, k, warm)
-            rxy = self._call_solver(pxy, warm, rng, k)
-            results.append(rxy)
-            pz = self._problem(base, free=(2,), ufix=rxy.U, tag=(i, "z"))
-            self._record(pz, k, rxy.U)
-            rz = self._call_solver(pz, rxy.U, rng, k)
-            results.append(rz)
-            plan = rz.U
+            # the two subproblems of section 4.2 (semi-decoupled model) in the order of
+            # mpc.semi_order: by default the paper's, xy first with the altitude commands of
+            # the shifted previous plan, then z with the new xy commands
+            plan = warm
+            for part, free in self._semi_sequence(acts):
+                p = self._problem(base, free=free, ufix=plan, tag=(i, part))
+                self._record(p, k, plan)
+                r = self._call_solver(p, plan, rng, k)
+                results.append(r)
+                plan = r.U
         else:
             pc = self._problem(base, free=tuple(range(self.model.n_u)), ufix=warm, tag=(i, "xyz"))
             self._record(pc, k, warm)
@@ -720,6 +719,21 @@ class UAVController:
             results=results,
             safety=safety,
         )
+
+    def _semi_sequence(self, acts: Sequence[Activation]) -> list[tuple[str, tuple[int, ...]]]:
+        """The subproblems of a semi-decoupled solve in order (``mpc.semi_order``): each a
+        part name and the free controls (the model's controls of the xy or z cost,
+        :func:`~swarmpc.framework.problem.control_parts`)."""
+        parts = control_parts(type(self.model))
+        xy = ("xy", tuple(c for c, p in enumerate(parts) if p == 0))
+        z = ("z", tuple(c for c, p in enumerate(parts) if p == 1))
+        order = self.settings.semi_order
+        leap = any(a.z_term is not None for a in acts)
+        if order == "z_xy" or (order == "leap_z_first" and leap):
+            return [z, xy]
+        if order == "xy_z_xy":
+            return [xy, z, xy]
+        return [xy, z]
 
     def _safety_layer(
         self,
