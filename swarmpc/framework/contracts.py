@@ -389,12 +389,13 @@ def check_model(model: type[MotionModel] | MotionModel, *, fly: bool = True) -> 
 def _check_model_flight(c: _Collector, model: MotionModel, x: np.ndarray) -> None:
     """The seam's hooks and one closed-loop MPC step with the model.
 
-    ``kinematics``, ``kinematic_state``, ``state_from_kinematics``, ``max_speed``,
-    ``brake_control`` and ``state_limit_violations`` at ``example_state()``; then one step of
+    ``kinematics``, ``kinematic_state`` (consistent with each other),
+    ``state_from_kinematics`` (inverts ``kinematic_state``), ``max_speed`` and
+    ``brake_control`` at ``example_state()``; then one step of
     :class:`~swarmpc.framework.uav_controller.UAVController` (APCMPIO, the paper's settings)
     with a sphere 40 m ahead and a higher-priority neighbour 10 m to the side: the applied
-    control must be finite, inside the admissible box, and the step's record must name a
-    plan (planned or a certified manoeuvre).
+    control must be finite and inside the admissible box, and the model's step under it
+    finite.
     """
     from swarmpc.framework.settings import MPCSettings
     from swarmpc.framework.simulator import make_solver
