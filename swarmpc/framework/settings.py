@@ -48,9 +48,8 @@ class MPCSettings:
     detection_distance
         d^d = 105 m (Table 7), measured to the obstacle's surface.
     decoupling
-        ``"semi"``: the paper's xy and z subproblems solved one after the other (xy first,
-        with the altitude commands of the shifted previous plan; then z with the new xy
-        plan); ``"coupled"``: all three controls jointly; ``"auto"`` (default): the solver's
+        ``"semi"``: the paper's xy and z subproblems solved one after the other, each with
+        the other's controls fixed (in the order of ``semi_order``); ``"coupled"``: all three controls jointly; ``"auto"`` (default): the solver's
         ``preferred_decoupling`` (the PIO family and PSO: ``"semi"`` as in the paper; IPOPT:
         ``"coupled"``; measured on the paper run, semi-decoupled IPOPT hugs the clearance of
         the xy subproblem with a fixed altitude plan and flew 11 m into mountain area 2,
@@ -138,15 +137,19 @@ class MPCSettings:
     semi_order
         Order of the subproblems of the semi-decoupled solve (section 4.2; the xy
         subproblem frees the controls of the xy cost, the z subproblem those of the z cost,
-        eqs. 21-22). ``"xy_z"`` (default, the paper's order): xy with the altitude commands of
-        the shifted previous plan, then z with the new xy commands. ``"z_xy"``: z first with
-        the xy commands of the shifted previous plan, then xy with the new altitude commands.
+        eqs. 21-22). ``"z_xy"`` (default): z first with the xy commands of the shifted
+        previous plan, then xy with the new altitude commands. ``"xy_z"`` (the paper's
+        order): xy with the altitude commands of the shifted previous plan, then z with the
+        new xy commands.
         ``"leap_z_first"``: z first when an altitude term (a leap, eqs. 13, 15, 18) is on at
         this step, else xy first. ``"xy_z_xy"``: the paper's order, then xy once more with
         the new altitude commands. Measured with ``benchmarks/semi_decoupled.py`` (paper
         scenario, APCMPIO, seeds 0-9): ``z_xy`` forms the hexagon at 8.5 s and the triangle
         at 16.5 s (medians) with a closed-loop objective of 101540 [100372, 104550]; the
-        paper's order 9 s, 19.5 s and 220164 [107475, 393530] (README, validation section).
+        paper's order 9 s, 19.5 s and 220164 [107475, 393530] (README, validation section):
+        the xy subproblem of the paper's order is often infeasible against the shifted
+        altitude plan (a leap decided by the previous step) and only recovered by the z
+        solve, so the default keeps the paper's two subproblems and swaps their order.
     coordination
         ``"sequential"`` (default, the paper's reading): the UAVs of a step solve in priority
         order, each against the plans the higher-priority UAVs made at this step.
@@ -196,7 +199,7 @@ class MPCSettings:
     safety_repair_solver: str = "apcmpio"
     warm_start_projection: bool = True
     coordination: Literal["sequential", "synchronous"] = "sequential"
-    semi_order: Literal["xy_z", "z_xy", "leap_z_first", "xy_z_xy"] = "xy_z"
+    semi_order: Literal["xy_z", "z_xy", "leap_z_first", "xy_z_xy"] = "z_xy"
 
     def __post_init__(self) -> None:
         def positive_int(name: str) -> None:

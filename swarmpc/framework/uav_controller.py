@@ -650,8 +650,8 @@ class UAVController:
         results: list[SolveResult] = []
         if self.decoupling == "semi":
             # the two subproblems of section 4.2 (semi-decoupled model) in the order of
-            # mpc.semi_order: by default the paper's, xy first with the altitude commands of
-            # the shifted previous plan, then z with the new xy commands
+            # mpc.semi_order: by default z first with the xy commands of the shifted previous
+            # plan, then xy with the new altitude commands ("xy_z": the paper's order)
             plan = warm
             for part, free in self._semi_sequence(acts):
                 p = self._problem(base, free=free, ufix=plan, tag=(i, part))
