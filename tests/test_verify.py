@@ -138,9 +138,9 @@ def test_continuous_figures_match_a_dense_sampling(good, good_dir):
         found = cont.detail["by_obstacle_m"][o.name]
         assert dense - 2e-3 <= found <= dense + 1e-3 + 1e-6, o.name  # located to 1 mm
         assert cont.detail["lower_bound_by_obstacle_m"][o.name] <= dense + 1e-6, o.name
-    # the chord cuts corners: along a step the clearance can be below the sampled one
+    # the samples are points of the chords: the continuous figure is never above the sampled
     sampled = good.check("clearance_sampled").detail["by_obstacle_m"]
-    assert min(cont.detail["by_obstacle_m"][n] - sampled[n] for n in sampled) < -1e-3
+    assert all(cont.detail["by_obstacle_m"][n] <= sampled[n] + 1e-9 for n in sampled)
     # pairs: the closed form against the dense sampling
     a, b = np.triu_indices(6, 1)
     dense_pair = np.linalg.norm(seg[:, a] - seg[:, b], axis=-1).min()

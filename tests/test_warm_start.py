@@ -44,7 +44,9 @@ def test_projected_plan_keeps_every_model_row_and_leaves_an_admissible_plan_alon
 
 @pytest.mark.parametrize("projection", [True, False])
 def test_xy_subproblem_from_a_measured_altitude_off_the_plan(paper, projection):
-    settings = dataclasses.replace(paper.mpc, warm_start_projection=projection)
+    # the paper's order (xy first, against the shifted altitude commands); with z first
+    # the altitude commands are free in the first subproblem
+    settings = dataclasses.replace(paper.mpc, warm_start_projection=projection, semi_order="xy_z")
     ctrl = UAVController(
         uav_id=0,
         model=paper.model,
