@@ -26,7 +26,7 @@ CORE = {
         "settings",
         "workspace",
     )
-} | {"swarmpc.framework"}
+} | {"swarmpc", "swarmpc.framework"}  # the packages' __init__ (swarmpc's: the version, errors)
 PLUGINS = ("swarmpc.models", "swarmpc.obstacles", "swarmpc.solvers")
 
 

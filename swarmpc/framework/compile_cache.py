@@ -39,6 +39,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import swarmpc
+from swarmpc import __version__
+from swarmpc.framework.lazy import require
+
 #: environment variable naming the cache directory
 CACHE_DIR_VARIABLE = "SWARMPC_CACHE_DIR"
 #: environment variable switching the disk cache off (``off``, ``0``, ``no``, ``false``)
@@ -80,8 +84,6 @@ def _platform_cache_root() -> Path:
 
 def cache_dir() -> Path:
     """The directory of this swarmpc version's compiled kernels (not created here)."""
-    from swarmpc import __version__
-
     override = os.environ.get(CACHE_DIR_VARIABLE, "").strip()
     root = Path(override).expanduser() if override else _platform_cache_root() / "swarmpc"
     return root / __version__ / "numba"
@@ -100,11 +102,9 @@ def package_hash() -> str:
     """Hash of every ``.py`` file of the installed ``swarmpc`` package and of the versions of
     Python, numba, llvmlite and NumPy (computed once per process)."""
     if not _PACKAGE_HASH:
-        import llvmlite
-        import numba
-        import numpy
-
-        import swarmpc
+        import llvmlite  # deferred: llvmlite (heavy)
+        import numba  # deferred: numba (heavy)
+        import numpy  # deferred: numpy (slow to import; `swarmpc cache` does not need it)
 
         root = Path(swarmpc.__file__).parent
         parts = [sys.version, numba.__version__, llvmlite.__version__, numpy.__version__]
@@ -183,7 +183,7 @@ def register(obj: Any, ident: str, content: str) -> None:
 
 
 def _cache_classes() -> tuple[type, type]:
-    from numba.core.caching import (
+    from numba.core.caching import (  # deferred: numba (heavy)
         CompileResultCacheImpl,
         FunctionCache,
         IndexDataCacheFile,
@@ -279,8 +279,6 @@ def attach(dispatcher: Any, ident: str, content: str) -> None:
 def cached_njit(py_func: Callable, ident: str, content: str, **options: Any) -> Callable:
     """``numba.njit(**options)(py_func)`` with a disk entry named ``ident``, stamped
     ``content`` (for functions generated at run time, e.g. the obstacle dispatch)."""
-    from swarmpc.framework.lazy import require
-
     numba = require("numba")
     ident = _sha("generated", ident, repr(sorted(options.items())))
     # a name of its own for its compiled symbols (see swarmpc.framework.mathops.specialise)

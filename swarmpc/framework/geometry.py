@@ -7,12 +7,10 @@ problem are on before the solve.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from swarmpc.framework.protocols import Activation
+from swarmpc.framework.protocols import Activation
 
 #: added under square roots of norms so that their derivative stays finite at 0 (m^2);
 #: shifts a distance by at most 1e-7 m.
@@ -83,8 +81,6 @@ def ball_avoidance(
     with the sign rule of docs/paper_reading.md, eqs. 13 and 18, and weight
     r^z (Delta h / (0.1 Delta lambda_max))^2.
     """
-    from swarmpc.framework.protocols import Activation
-
     cx, cy, cz = centre
     zt = delta_h_target(z, cz, settings.delta_h, settings.delta_h_sign)
     return Activation(

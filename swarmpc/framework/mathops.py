@@ -31,6 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.framework import compile_cache
+from swarmpc.framework.lazy import require
+
 pi = math.pi
 
 #: True only in the numba backend, where a Python ``if`` on a value is allowed (see above)
@@ -101,8 +104,6 @@ def _numpy_namespace() -> dict[str, Any]:
 
 
 def _numba_namespace() -> dict[str, Any]:
-    from swarmpc.framework.lazy import require
-
     numba = require("numba")
 
     @numba.njit(inline="always")
@@ -132,8 +133,6 @@ def _numba_namespace() -> dict[str, Any]:
 
 
 def _casadi_namespace() -> dict[str, Any]:
-    from swarmpc.framework.lazy import require
-
     ca = require("casadi")
     return {
         "sqrt": ca.sqrt,
@@ -203,10 +202,7 @@ def specialise(
     new.__doc__ = func.__doc__
     new.__qualname__ = func.__qualname__
     if backend == "numba":
-        from swarmpc.framework.lazy import require
-
         numba = require("numba")
-        from swarmpc.framework import compile_cache
 
         opts = {"error_model": "numpy", "cache": False}
         opts.update(njit_options)

@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.framework import compile_cache
 from swarmpc.framework import kernel as _k
+from swarmpc.framework.lazy import require
 from swarmpc.framework.mathops import specialise
 from swarmpc.framework.protocols import MotionModel, Obstacle
 
@@ -76,8 +78,6 @@ def _model_globals(model_cls: type[MotionModel], backend: str) -> dict[str, Any]
 
 def _numba_dispatch(sdfs: Sequence[Any]) -> Any:
     """Compile ``sdf_dispatch(kind, px, py, pz, prm)`` over a table of numba sdf functions."""
-    from swarmpc.framework import compile_cache
-
     lines = ["def sdf_dispatch(kind, px, py, pz, prm):"]
     for i in range(len(sdfs)):
         lines.append(f"    if kind == {i}:\n        return _f{i}(px, py, pz, prm)")
@@ -604,8 +604,6 @@ def _traced_clearance_rows(
     9-17 s to 1.2 s; ``benchmarks/ipopt_build.py``; the expression and its values are
     unchanged).
     """
-    from swarmpc.framework.lazy import require
-
     ca = require("casadi")
     rows_fn = specialise(_k.obstacle_clearance_rows, "casadi", g_ns)
     nx = len(model_cls.state_names)
@@ -654,7 +652,6 @@ def symbolic_problem(problem: MPCProblem, *, traced_blocks: bool = True) -> Symb
     with _LOCK:
         if traced_blocks and key in _SYMBOLIC:
             return _SYMBOLIC[key]
-    from swarmpc.framework.lazy import require
 
     ca = require("casadi")
     model_cls = type(problem.model)

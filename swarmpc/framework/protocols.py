@@ -8,12 +8,15 @@ against them.
 from __future__ import annotations
 
 import abc
+import copy
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
+
+from swarmpc.framework.mathops import specialise
 
 
 class MotionModel(abc.ABC):
@@ -225,7 +228,6 @@ class MotionModel(abc.ABC):
         """Model step on states (..., n_x) and controls (..., n_u), broadcast: (..., n_x)."""
         X = np.asarray(X, dtype=float)
         U = np.asarray(U, dtype=float)
-        from swarmpc.framework.mathops import specialise
 
         f = specialise(type(self).step, "numpy")
         out = f(np.moveaxis(X, -1, 0), np.moveaxis(U, -1, 0), self.parameter_vector(dt))
@@ -234,7 +236,6 @@ class MotionModel(abc.ABC):
     def admissible_box(self, X: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Admissible control box at states (..., n_x): ``(lo, hi)``, each (..., n_u)."""
         X = np.asarray(X, dtype=float)
-        from swarmpc.framework.mathops import specialise
 
         f = specialise(type(self).control_box, "numpy")
         b = np.broadcast_arrays(*f(np.moveaxis(X, -1, 0), self.parameter_vector(dt)))
@@ -242,8 +243,6 @@ class MotionModel(abc.ABC):
 
     def step_rows(self, X: np.ndarray, Xn: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
         """Constraint rows ``g <= 0`` of transitions (..., n_x) -> (..., n_x) under (..., n_u)."""
-        from swarmpc.framework.mathops import specialise
-
         f = specialise(type(self).constraint_rows, "numpy")
         rows = f(
             np.moveaxis(np.asarray(X, float), -1, 0),
@@ -376,8 +375,6 @@ class Obstacle(abc.ABC):
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Analytic signed distance of points (..., 3) to the surface (m), shape (...)."""
-        from swarmpc.framework.mathops import specialise
-
         pts = np.asarray(points, dtype=float)
         f = specialise(type(self).sdf, "numpy")
         return np.asarray(f(pts[..., 0], pts[..., 1], pts[..., 2], self.parameter_row()))
@@ -401,8 +398,6 @@ class Obstacle(abc.ABC):
 
     def with_velocity(self, velocity: Any) -> Obstacle:
         """A copy of this obstacle moving at ``velocity`` (m/s, 3 finite numbers)."""
-        import copy
-
         v = np.asarray(velocity, dtype=float).reshape(-1)
         if v.shape != (3,) or not np.all(np.isfinite(v)):
             raise ValueError(f"velocity must be 3 finite numbers (m/s), got {velocity!r}")

@@ -34,8 +34,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.mathops import fmax, fmin  # noqa: F401  (re-bound by specialise)
 from swarmpc.framework.protocols import MotionModel
+from swarmpc.obstacles._common import check_keys, number
 
 #: scenario key -> dataclass field (SI units)
 _CONFIG_KEYS: dict[str, str] = {
@@ -96,8 +98,6 @@ class DoubleIntegratorModel(MotionModel):
     az_max: float = 4.0
 
     def __post_init__(self) -> None:
-        from swarmpc.framework.errors import ConfigurationError
-
         for key, f in _CONFIG_KEYS.items():
             v = getattr(self, f)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -107,8 +107,6 @@ class DoubleIntegratorModel(MotionModel):
     def from_config(cls, table: Mapping[str, Any], path: str = "model") -> DoubleIntegratorModel:
         """Build from the ``[model]`` table (``kind = "double_integrator"`` plus the keys of
         :data:`_CONFIG_KEYS`, each optional, > 0)."""
-        from swarmpc.obstacles._common import check_keys, number
-
         check_keys(table, {"kind", *_CONFIG_KEYS}, path)
         kwargs = {
             f: number(table, key, path, positive=True)

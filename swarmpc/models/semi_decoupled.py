@@ -14,8 +14,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.mathops import cos, fmax, fmin, select, sin, specialise  # noqa: F401  (re-bound by specialise)
 from swarmpc.framework.protocols import MotionModel
+from swarmpc.obstacles._common import check_keys, number
 
 _DEG = math.pi / 180.0
 #: scenario key -> (dataclass field, factor to SI)
@@ -101,8 +103,6 @@ class SemiDecoupledModel(MotionModel):
     dlambda_max: float = 4.0
 
     def __post_init__(self) -> None:
-        from swarmpc.framework.errors import ConfigurationError
-
         for f in ("beta_v", "beta_psi", "beta_z", "beta_lambda", "dv_max", "dpsi_max"):
             if not (getattr(self, f) > 0 and math.isfinite(getattr(self, f))):
                 raise ConfigurationError(
@@ -119,8 +119,6 @@ class SemiDecoupledModel(MotionModel):
     @classmethod
     def from_config(cls, table: Mapping[str, Any], path: str = "model") -> SemiDecoupledModel:
         """Build from the ``[model]`` table of a scenario (keys with explicit units)."""
-        from swarmpc.obstacles._common import check_keys, number
-
         check_keys(table, set(_CONFIG_KEYS) | {"kind", "enforce_yaw_bounds"}, path)
         kwargs: dict[str, Any] = {}
         for key, (field, scale) in _CONFIG_KEYS.items():
@@ -129,8 +127,6 @@ class SemiDecoupledModel(MotionModel):
         if "enforce_yaw_bounds" in table:
             v = table["enforce_yaw_bounds"]
             if not isinstance(v, bool):
-                from swarmpc.framework.errors import ConfigurationError
-
                 raise ConfigurationError(
                     f"must be true or false, got {v!r}", f"{path}.enforce_yaw_bounds"
                 )
@@ -138,8 +134,6 @@ class SemiDecoupledModel(MotionModel):
         try:
             return cls(**kwargs)
         except Exception as exc:  # re-raise with the scenario path
-            from swarmpc.framework.errors import ConfigurationError
-
             if isinstance(exc, ConfigurationError) and exc.path:
                 inv = {f: k for k, (f, _) in _CONFIG_KEYS.items()}
                 raise ConfigurationError(
@@ -318,8 +312,6 @@ class SemiDecoupledModel(MotionModel):
             If the error leaves no admissible vertical rate or speed
             (``dlambda_max' <= 0`` or ``lambda_min' >= lambda_max'``).
         """
-        from swarmpc.framework.errors import ConfigurationError
-
         e = float(position_error_m)
         if not (math.isfinite(e) and e >= 0):
             raise ConfigurationError(f"must be a finite number >= 0, got {e!r}", "position_error")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -12,8 +13,6 @@ from swarmpc.framework.errors import ConfigurationError
 
 def check_keys(table: Mapping[str, Any], allowed: set[str], path: str) -> None:
     """Reject unknown keys with a did-you-mean suggestion."""
-    import difflib
-
     for key in table:
         if key not in allowed:
             close = difflib.get_close_matches(key, sorted(allowed), n=1)

@@ -57,6 +57,7 @@ import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.geometry import NORM_EPS2
+from swarmpc.framework.lazy import require
 from swarmpc.framework.mathops import fabs, fmax, fmin, sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import check_keys, name, number
@@ -288,8 +289,6 @@ class Box(Obstacle):
 
     def fcl_geometry(self) -> tuple[Any, np.ndarray, np.ndarray]:
         """``fcl.Box`` of the full side lengths, turned by the yaw, at the box's centre."""
-        from swarmpc.framework.lazy import require
-
         fcl = require("fcl")
         geom = fcl.Box(2.0 * self.half_width_x, 2.0 * self.half_width_y, self.z_max - self.z_min)
         centre = np.array([self.x, self.y, 0.5 * (self.z_min + self.z_max)])

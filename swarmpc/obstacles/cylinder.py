@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarmpc.framework.geometry import NORM_EPS2, ray_foot
+from swarmpc.framework.lazy import require
 from swarmpc.framework.mathops import fabs, fmax, fmin, select, sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import Key, KeyTable
@@ -126,8 +127,6 @@ class Cylinder(KeyTable, Obstacle):
         )
 
     def fcl_geometry(self) -> tuple[Any, np.ndarray]:
-        from swarmpc.framework.lazy import require
-
         fcl = require("fcl")
         if self.infinite:
             h = FCL_INFINITE_HEIGHT

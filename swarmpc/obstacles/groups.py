@@ -63,8 +63,10 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.geometry import velocity_vector
+from swarmpc.framework.lazy import require
 from swarmpc.framework.protocols import Activation, Obstacle
 from swarmpc.obstacles.box import Box
+from swarmpc.obstacles.fcl_geometry import collision_objects
 from swarmpc.obstacles.wall import OPENING_MARGIN, SegmentEnvelope, Wall, segment_avoidance
 
 #: obstacle classes that are grouped (every other kind keeps the paper's own rules)
@@ -98,9 +100,6 @@ def _bounds(o: Obstacle) -> tuple[np.ndarray, float, float, float]:
 def obstacle_gap(first: Obstacle, second: Obstacle) -> float:
     """Distance (m) between the surfaces of two obstacles, 0 when they touch or overlap:
     the smallest FCL distance between their solid pieces."""
-    from swarmpc.framework.lazy import require
-    from swarmpc.obstacles.fcl_geometry import collision_objects
-
     fcl = require("fcl")
     best = math.inf
     request = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=False)

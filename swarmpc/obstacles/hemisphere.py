@@ -17,6 +17,7 @@ from swarmpc.framework.geometry import (
     section_radius,
     velocity_vector,
 )
+from swarmpc.framework.lazy import require
 from swarmpc.framework.mathops import fmax, fmin, select, sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import Key, KeyTable
@@ -99,7 +100,5 @@ class Hemisphere(KeyTable, Obstacle):
         sphere above the base plane, a cylinder standing on the base disk below it, and the
         half-space z >= z_b for the depth inside (the max of the sphere and half-space
         distances is only a lower bound below the base plane outside the rim)."""
-        from swarmpc.framework.lazy import require
-
         fcl = require("fcl")
         return fcl.Sphere(self.radius), np.array([self.x, self.y, self.z])

@@ -14,6 +14,7 @@ from swarmpc.framework.geometry import (
     section_radius,
     velocity_vector,
 )
+from swarmpc.framework.lazy import require
 from swarmpc.framework.mathops import sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import Key, KeyTable
@@ -81,7 +82,5 @@ class Sphere(KeyTable, Obstacle):
         return ball_avoidance((self.x, self.y, self.z), r_xy, z, d_ss, settings)
 
     def fcl_geometry(self) -> tuple[Any, np.ndarray]:
-        from swarmpc.framework.lazy import require
-
         fcl = require("fcl")
         return fcl.Sphere(self.radius), np.array([self.x, self.y, self.z])

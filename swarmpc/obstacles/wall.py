@@ -81,6 +81,7 @@ import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.geometry import NORM_EPS2
+from swarmpc.framework.lazy import require
 from swarmpc.framework.mathops import fabs, fmax, fmin, select, sqrt
 from swarmpc.framework.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import check_keys, name, number
@@ -673,8 +674,6 @@ class Wall(Obstacle):
     def fcl_geometry(self) -> list[tuple[Any, np.ndarray, np.ndarray]]:
         """One ``fcl.Box`` per solid rectangle (:meth:`solid_rectangles`), turned along the
         wall: their union is the wall."""
-        from swarmpc.framework.lazy import require
-
         fcl = require("fcl")
         u, rot = self._piece_frame()
         out = []

@@ -17,6 +17,8 @@ import numpy as np
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.problem import deb_better
 from swarmpc.framework.protocols import Solver, SolveResult
+from swarmpc.solvers.ipopt import IpoptSolver
+from swarmpc.solvers.pio_family import APCMPIO
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -43,9 +45,6 @@ class APCMPIOThenIpopt(Solver):
     _stages: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from swarmpc.solvers.ipopt import IpoptSolver
-        from swarmpc.solvers.pio_family import APCMPIO
-
         for key, cls, defaults in (
             ("apcmpio", APCMPIO, {}),
             ("ipopt", IpoptSolver, {"warm_start_multipliers": False, "retry_cold": False}),

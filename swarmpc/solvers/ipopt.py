@@ -21,7 +21,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.problem import deb_better
+from swarmpc.framework.lazy import require
+from swarmpc.framework.problem import deb_better, padded, symbolic_problem
 from swarmpc.framework.protocols import Solver, SolveResult
 
 log = logging.getLogger(__name__)
@@ -103,9 +104,6 @@ class IpoptSolver(Solver):
         }
 
     def _solver_for(self, problem: Any):
-        from swarmpc.framework.lazy import require
-        from swarmpc.framework.problem import symbolic_problem
-
         ca = require("casadi")
         key = problem.structure_key()
         cache: collections.OrderedDict = self._state.setdefault(
@@ -136,8 +134,6 @@ class IpoptSolver(Solver):
         return cache[key], key
 
     def solve(self, problem: Any, warm_start: np.ndarray | None, rng: np.random.Generator):
-        from swarmpc.framework.problem import padded
-
         t0 = time.perf_counter()
         sproblem = padded(problem)  # shared structure: no rebuild inside the closed loop
         solver, key = self._solver_for(sproblem)

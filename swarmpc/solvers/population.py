@@ -23,7 +23,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.mathops import specialise
 from swarmpc.framework.protocols import Solver, SolveResult
+from swarmpc.solvers import _loops as L
 
 _COMPILED: dict[Any, dict[str, Any]] = {}
 _LOCK = threading.Lock()
@@ -40,9 +43,6 @@ def compiled_loops(member_eval: Any) -> dict[str, Any]:
 
 
 def _compiled_loops(member_eval: Any) -> dict[str, Any]:
-    from swarmpc.framework.mathops import specialise
-    from swarmpc.solvers import _loops as L
-
     helpers = {}
     for name in ("_better", "_cauchy", "_clip01", "_roulette", "_sort_by"):
         helpers[name] = specialise(getattr(L, name), "numba", nogil=True)
@@ -80,8 +80,6 @@ class PopulationSolver(Solver):
     seed_hold: bool = True
 
     def __post_init__(self) -> None:
-        from swarmpc.framework.errors import ConfigurationError
-
         if (
             isinstance(self.population, bool)
             or not isinstance(self.population, int)
