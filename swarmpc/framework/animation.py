@@ -54,6 +54,7 @@ from swarmpc.framework.figures import (
     surface_artist,
     uav_colour,
 )
+from swarmpc.framework.scenario import load_scenario
 
 __all__ = [
     "DPI",
@@ -318,8 +319,8 @@ def _gif_writer(fps: int) -> Any:
     nearest large-area colour (e.g. red UAV4 drawn magenta). Each frame is quantised here
     with maximum coverage instead (error below ~30 of 765 per pixel on the paper run).
     """
-    from matplotlib.animation import AbstractMovieWriter
-    from PIL import Image
+    from matplotlib.animation import AbstractMovieWriter  # deferred: matplotlib (heavy)
+    from PIL import Image  # deferred: Pillow (heavy)
 
     class _GifWriter(AbstractMovieWriter):
         def setup(self, fig: Any, outfile: Any, dpi: float | None = None) -> None:
@@ -344,7 +345,7 @@ def _gif_writer(fps: int) -> Any:
 def _writer(fmt: str, fps: int) -> Any:
     """The movie writer of ``fmt``: ffmpeg (H.264) for mp4, :func:`_gif_writer` for gif."""
     if fmt == "mp4":
-        from matplotlib.animation import FFMpegWriter
+        from matplotlib.animation import FFMpegWriter  # deferred: matplotlib (heavy)
 
         return FFMpegWriter(fps=fps)
     return _gif_writer(fps)
@@ -400,8 +401,6 @@ def animate(
         Bad option (named ``--fps``, ``--every``, ``--format``, ``--out``), or a directory
         that is missing or not a (complete) result directory.
     """
-    from swarmpc.framework.scenario import load_scenario
-
     _check_options(fps, every)
     chosen = resolve_format(fmt, out)
     d = _result_directory(directory)
@@ -411,7 +410,7 @@ def animate(
     horizons = predicted_horizons(result, scenario.model, scenario.dt)
     frames = frame_indices(horizons.shape[1], every)
     scene = _Scene(result, horizons, scenario.dt)
-    from matplotlib.animation import FuncAnimation
+    from matplotlib.animation import FuncAnimation  # deferred: matplotlib (heavy)
 
     anim = FuncAnimation(scene.fig, scene.update, frames=frames, blit=False, cache_frame_data=False)
     step = max(1, len(frames) // 10)

@@ -35,8 +35,15 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError, MissingDependencyError, PluginError
+from swarmpc.framework.examples import contract_problems
+from swarmpc.framework.lazy import require
 from swarmpc.framework.mathops import namespace, specialise
 from swarmpc.framework.protocols import MotionModel, Obstacle, Solver, SolveResult
+from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.simulator import make_solver
+from swarmpc.framework.uav_controller import NeighbourPlan, UAVController, reference_rows
+from swarmpc.obstacles.fcl_geometry import fcl_pieces
+from swarmpc.obstacles.sphere import Sphere
 
 __all__ = ["ContractError", "ContractWarning", "check_model", "check_obstacle", "check_solver"]
 
@@ -162,8 +169,6 @@ def _worst(a: np.ndarray, b: np.ndarray) -> str:
 def _casadi_function(func: Callable, sizes: Sequence[int], name: str) -> Callable[..., np.ndarray]:
     """CasADi-specialise ``func``, call it on SX symbols of ``sizes`` (0 = scalar) and return a
     numeric evaluator returning the stacked outputs as a float vector."""
-    from swarmpc.framework.lazy import require
-
     ca = require("casadi")
     f = specialise(func, "casadi")
     syms = [ca.SX.sym(f"a{i}", max(n, 1)) for i, n in enumerate(sizes)]
@@ -397,11 +402,6 @@ def _check_model_flight(c: _Collector, model: MotionModel, x: np.ndarray) -> Non
     control must be finite and inside the admissible box, and the model's step under it
     finite.
     """
-    from swarmpc.framework.settings import MPCSettings
-    from swarmpc.framework.simulator import make_solver
-    from swarmpc.framework.uav_controller import NeighbourPlan, UAVController, reference_rows
-    from swarmpc.obstacles.sphere import Sphere
-
     dt = CONTRACT_DT
     kin = c.run("kinematics(example_state())", lambda: model.kinematics(x))
     ks = c.run("kinematic_state(example_state())", lambda: model.kinematic_state(x))
@@ -781,7 +781,7 @@ def check_obstacle(
 
 def _check_fcl(c: _Collector, obj: Obstacle) -> None:
     try:
-        import fcl  # noqa: F401
+        import fcl  # noqa: F401  # deferred: python-fcl (heavy)
     except ImportError as exc:
         warnings.warn(
             f"check_obstacle({type(obj).__qualname__}): fcl_geometry() not checked, fcl is "
@@ -793,7 +793,6 @@ def _check_fcl(c: _Collector, obj: Obstacle) -> None:
     res = c.run("fcl_geometry()", obj.fcl_geometry)
     if res is None:
         return
-    from swarmpc.obstacles.fcl_geometry import fcl_pieces
 
     try:
         fcl_pieces(obj)
@@ -858,8 +857,6 @@ def check_solver(
     if opts is not None:
         c.check(isinstance(opts, dict), f"options() must return a dict, got {opts!r}")
     if problems is None:
-        from swarmpc.framework.examples import contract_problems
-
         problems = contract_problems()
 
     for k, problem in enumerate(problems):

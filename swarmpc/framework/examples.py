@@ -6,15 +6,14 @@ import numpy as np
 
 from swarmpc.framework.problem import MPCProblem, cost_weights
 from swarmpc.framework.settings import MPCSettings
+from swarmpc.models.semi_decoupled import SemiDecoupledModel
+from swarmpc.obstacles.cylinder import Cylinder
 
 
 def contract_problems() -> list[MPCProblem]:
     """Three instances of the paper's setting: open flight (xy subproblem), next to a finite
     cylinder with a higher-priority neighbour (coupled), and the z subproblem above jungle
     area 1 (the paper's start, inside the protection envelope)."""
-    from swarmpc.models.semi_decoupled import SemiDecoupledModel
-    from swarmpc.obstacles.cylinder import Cylinder
-
     model = SemiDecoupledModel()
     s = MPCSettings()
     w = cost_weights(s, SemiDecoupledModel)

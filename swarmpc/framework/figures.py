@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import importlib
 import json
 import math
 import sys
@@ -29,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.framework import registry
 from swarmpc.framework.columns import (  # noqa: F401  (TRAJECTORY_COLUMNS: public here too)
     COMMON_COLUMNS,
     LEADER_COLUMNS,
@@ -263,8 +265,6 @@ PIECE_KINDS = {"box": "swarmpc.obstacles.box:Box", "wall": "swarmpc.obstacles.wa
 def _with_pieces(spec: ObstacleSpec, row: Any, index: int) -> ObstacleSpec:
     """A box's or wall's spec with its solid pieces (unchanged for other kinds, or when the
     table does not build: the figures do not validate)."""
-    import importlib
-
     target = PIECE_KINDS.get(spec.kind)
     if target is None or not isinstance(row, Mapping):
         return spec
@@ -303,8 +303,6 @@ def _piece_corners(piece: Sequence[float]) -> np.ndarray:
 def _model(table: Any, path: Path) -> Any:
     """The registered motion model of a ``[model]`` table (kind ``semi_decoupled`` when
     absent, the scenario format's default)."""
-    from swarmpc.framework import registry
-
     table = dict(table) if isinstance(table, Mapping) else {}
     kind = str(table.get("kind", "semi_decoupled"))
     try:
@@ -515,7 +513,7 @@ def _mpl() -> Any:
 
 def _figure(figsize: tuple[float, float]) -> Any:
     _mpl()
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # deferred: matplotlib (heavy)
 
     return Figure(figsize=figsize, dpi=110, layout="constrained")
 
@@ -566,7 +564,7 @@ def _drawable(result: Result) -> list[ObstacleSpec]:
 
 def _obstacle_legend(obstacles: Sequence[ObstacleSpec]) -> list[Any]:
     """Proxy patches, one per obstacle class present (for the legend)."""
-    from matplotlib.patches import Patch
+    from matplotlib.patches import Patch  # deferred: matplotlib (heavy)
 
     styles = dict(_obstacle_style(o) for o in obstacles)
     return [Patch(label=k, alpha=0.5, **v) for k, v in styles.items()]
@@ -611,7 +609,7 @@ def _finite(values: Sequence[float]) -> list[float]:
 def _draw_workspace_top(ax: Any, result: Result) -> None:
     """The horizontal workspace bounds on the top view: a box when all four sides are finite,
     else a line per finite side."""
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Rectangle  # deferred: matplotlib (heavy)
 
     x0, x1, y0, y1 = result.scenario.workspace[:4]
     if not _finite((x0, x1, y0, y1)):
@@ -677,7 +675,7 @@ def _add_footprint(ax: Any, o: ObstacleSpec, alpha: float) -> None:
     """An obstacle's footprint on the top view: its circle, or its pieces as turned
     rectangles. A wall's pieces that do not span its full height (the sills and lintels of
     its openings) are drawn faint with dashed edges: the openings show as gaps in the wall."""
-    from matplotlib.patches import Circle, Polygon
+    from matplotlib.patches import Circle, Polygon  # deferred: matplotlib (heavy)
 
     style = _obstacle_style(o)[1]
     if not o.pieces:
@@ -740,7 +738,7 @@ def _draw_pieces_section(
     """A box's or wall's pieces on the section view: each piece's extent along the leader's
     track direction at ``s_star`` (m) and its altitudes; pieces the leader's path passes over
     (a window's sill and lintel) opaque, the others faint. Returns the highest altitude."""
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Rectangle  # deferred: matplotlib (heavy)
 
     def at(s: np.ndarray | float) -> np.ndarray:
         return np.stack([np.interp(s, s_lead, x), np.interp(s, s_lead, y)], axis=-1)
@@ -823,7 +821,7 @@ def _surface(ax: Any, o: ObstacleSpec, ztop: float) -> float:
 def _pieces_artist(ax: Any, o: ObstacleSpec, ztop: float) -> tuple[Any, float]:
     """A box's or wall's pieces as prisms (clipped at ``ztop``), one collection: (the
     artist, its label height)."""
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # deferred: matplotlib (heavy)
 
     faces = []
     for piece in o.pieces:

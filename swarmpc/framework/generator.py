@@ -148,6 +148,7 @@ from swarmpc.framework.courses.layout import (
 )
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.leader import VirtualLeader
+from swarmpc.framework.scenario import dump_scenario, scenario_from_dict, scenario_to_dict
 from swarmpc.framework.settings import MPCSettings
 
 __all__ = [
@@ -473,8 +474,6 @@ def _build(
     n_uav: Any, n_obstacles: Any, seed: Any, params: Mapping[str, Any]
 ) -> tuple[Any, GeneratorParams]:
     """The validated :class:`~swarmpc.framework.scenario.Scenario` and the parameters."""
-    from swarmpc.framework.scenario import scenario_from_dict
-
     n = check_count(n_uav, "n_uav", 1, MAX_UAVS)
     m = check_count(n_obstacles, "n_obstacles", 0, MAX_OBSTACLES)
     s = check_count(seed, "seed", 0, 2**63 - 1, "2**63 - 1")
@@ -511,8 +510,6 @@ def generate_scenario(
         A bad argument (the path names it: ``n_uav``, ``n_obstacles``, ``seed`` or the
         parameter), or an obstacle field too crowded to place (path ``n_obstacles``).
     """
-    from swarmpc.framework.scenario import scenario_to_dict
-
     return scenario_to_dict(_build(n_uav, n_obstacles, seed, params)[0])
 
 
@@ -522,8 +519,6 @@ def generate_scenario_text(n_uav: int, n_obstacles: int = 0, seed: int = 0, **pa
     The text is :func:`~swarmpc.framework.scenario.dump_scenario` of the scenario after a
     comment header naming the command that reproduces it (and any non-default parameter).
     """
-    from swarmpc.framework.scenario import dump_scenario
-
     scenario, p = _build(n_uav, n_obstacles, seed, params)
     extra = ", ".join(f"{k}={params[k]!r}" for k in sorted(params))
     header = [

@@ -148,7 +148,11 @@ def run_metrics(run: Any) -> dict:
         fallback counts and the communication statistics. ``min_separation_m`` is inf for a
         single UAV.
     """
-    from swarmpc.framework.verify import certificate_summary, flight_checks, summary_figures
+    from swarmpc.framework.verify import (  # deferred: import cycle metrics -> verify -> metrics
+        certificate_summary,
+        flight_checks,
+        summary_figures,
+    )
 
     sc = run.scenario
     K = run.steps_done

@@ -24,7 +24,9 @@ from swarmpc.framework.columns import (  # noqa: F401  (TRAJECTORY_COLUMNS: publ
     state_column_order,
     trajectory_columns,
 )
+from swarmpc.framework.figures import draw_figures
 from swarmpc.framework.metrics import run_metrics
+from swarmpc.framework.scenario import dump_scenario
 from swarmpc.framework.simulator import RunResult
 
 
@@ -130,8 +132,6 @@ def write_results(run: RunResult, directory: str | os.PathLike, figures: bool = 
     ``certificate`` that ``swarmpc verify`` recomputes from the directory, then formation,
     horizon, solve-time, status and fallback figures), the wall times (s) and the versions.
     """
-    from swarmpc.framework.scenario import dump_scenario
-
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "scenario.toml", dump_scenario(run.scenario))
@@ -151,7 +151,5 @@ def write_results(run: RunResult, directory: str | os.PathLike, figures: bool = 
     }
     atomic_write(out / "summary.json", json.dumps(json_ready(summary), indent=2) + "\n")
     if figures:
-        from swarmpc.framework.figures import draw_figures
-
         draw_figures(out)
     return out

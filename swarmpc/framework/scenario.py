@@ -61,6 +61,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from swarmpc.framework import registry
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.faults import FaultSettings
 from swarmpc.framework.formation import FormationPhase, FormationSchedule
@@ -464,8 +465,6 @@ def _parse_header(raw: Mapping[str, Any]) -> tuple[str, str, float, float, int]:
 
 
 def _parse_model(raw: Mapping[str, Any]) -> Any:
-    from swarmpc.framework import registry
-
     sec = _table(raw, "model", "", required=False)
     if sec is None:
         return registry.models.get(DEFAULT_MODEL)()
@@ -666,8 +665,6 @@ def _obstacle_table(o: Any) -> dict[str, Any]:
 
 
 def _parse_obstacles(raw: Mapping[str, Any]) -> tuple[Any, ...]:
-    from swarmpc.framework import registry
-
     rows = _tables(raw, "obstacles", "", required=False, header="obstacles")
     out = []
     names: list[str] = []
@@ -805,8 +802,6 @@ def _parse_mpc(raw: Mapping[str, Any]) -> MPCSettings:
 
 
 def _parse_solver(raw: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
-    from swarmpc.framework import registry
-
     sec = _table(raw, "solver", "", required=False)
     if sec is None:
         return DEFAULT_SOLVER, {}
@@ -1251,7 +1246,7 @@ def _toml_key(key: str) -> str:
 
 
 def _toml_scalar(value: Any) -> str:
-    import tomli_w
+    import tomli_w  # deferred: tomli_w (only writing TOML needs it)
 
     return tomli_w.dumps({"v": value})[len("v = ") :].rstrip("\n")
 

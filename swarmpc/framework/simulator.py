@@ -10,8 +10,10 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.controller import SwarmController, UAVRecord
+from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.formation import desired_states
 from swarmpc.framework.protocols import Solver
+from swarmpc.framework.registry import solvers
 from swarmpc.framework.uav_controller import reference_rows
 
 
@@ -75,9 +77,6 @@ class RunResult:
 def make_solver(name: str, options: dict[str, Any] | None = None) -> Solver:
     """Instantiate the registered solver ``name`` with ``options`` (ConfigurationError on
     unknown option names)."""
-    from swarmpc.framework.errors import ConfigurationError
-    from swarmpc.framework.registry import solvers
-
     cls = solvers.get(name)
     try:
         return cls(**(options or {}))

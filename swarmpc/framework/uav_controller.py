@@ -68,8 +68,10 @@ from swarmpc.framework.leader import LEADER_POSITION
 from swarmpc.framework.priority import horizon_for, priority_order, threat_level
 from swarmpc.framework.problem import Evaluation, MPCProblem, control_parts, cost_weights
 from swarmpc.framework.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
+from swarmpc.framework.registry import solvers
 from swarmpc.framework.settings import MPCSettings
 from swarmpc.framework.workspace import UNBOUNDED, Workspace
+from swarmpc.obstacles.groups import ObstacleGroups
 
 log = logging.getLogger(__name__)
 
@@ -366,14 +368,11 @@ class UAVController:
         # boxes and walls closer than 2 R^p form one structure for the avoidance decision
         # (an opening is a way through; docs/safety.md); every other obstacle keeps the
         # paper's per-obstacle rules. (The built-in structure kinds live with the obstacle
-        # plugins; the import is the one place the controller names them.)
-        from swarmpc.obstacles.groups import ObstacleGroups
-
+        # plugins; the import of swarmpc.obstacles.groups is the one place the controller
+        # names them.)
         self._groups = ObstacleGroups(self.obstacles, settings.protection_radius)
         self._repair: Solver | None = None
         if settings.safety_repair_solver != "own":  # an unknown name fails here, not mid-run
-            from swarmpc.framework.registry import solvers
-
             solvers.get(settings.safety_repair_solver)
         self._prev_plan: np.ndarray | None = None
         #: the last plan that held every hard row, and the sample it was made at
@@ -830,8 +829,6 @@ class UAVController:
         if name == "own" or name == getattr(self.solver, "name", None):
             return self.solver
         if self._repair is None:
-            from swarmpc.framework.registry import solvers
-
             self._repair = solvers.get(name)()
         return self._repair
 

@@ -132,7 +132,11 @@ import numpy as np
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.lazy import require
 from swarmpc.framework.metrics import intrusion_growth, table5_violations
-from swarmpc.framework.results import json_ready
+from swarmpc.framework.results import atomic_write, json_ready
+from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.workspace import KEYS, UNBOUNDED
+from swarmpc.obstacles.fcl_geometry import collision_objects, fcl_signed_distance
+from swarmpc.obstacles.hemisphere import Hemisphere
 
 #: max |re-simulated - recorded| of any state component (m, m/s, rad) for a match
 RESIM_TOL = 1e-6
@@ -290,8 +294,6 @@ class Certificate:
 
 def write_certificate(certificate: Certificate, path: str | os.PathLike[str]) -> Path:
     """Write ``certificate`` as JSON to ``path`` (atomically); ConfigurationError if it cannot."""
-    from swarmpc.framework.results import atomic_write
-
     out = Path(path)
     try:
         atomic_write(out, json.dumps(certificate.to_dict(), indent=2) + "\n")
@@ -567,8 +569,6 @@ def _in_frame(o: Any, pos: np.ndarray, times: np.ndarray) -> np.ndarray:
 def _fcl_distances(obstacles: Sequence[Any], pos: np.ndarray, times: np.ndarray) -> np.ndarray:
     """FCL signed distance of positions (K + 1, n, 3) at ``times`` (K + 1,) to every obstacle
     where it is at that time: (n_obs, K + 1, n)."""
-    from swarmpc.obstacles.fcl_geometry import fcl_signed_distance
-
     if not obstacles:
         return np.empty((0, *pos.shape[:-1]))
     return np.stack([fcl_signed_distance(o, _in_frame(o, pos, times)) for o in obstacles])
@@ -711,8 +711,6 @@ def _search_segment(
     tuple of float
         (smallest value found (m), its parameter s, certified lower bound (m)).
     """
-    from swarmpc.obstacles.fcl_geometry import fcl_signed_distance
-
     d = p1 - p0
     length = float(np.linalg.norm(d))
     s = np.asarray(s, dtype=float)
@@ -738,9 +736,6 @@ def _ccd_contact(fcl: Any, obstacle: Any, p0: np.ndarray, p1: np.ndarray) -> flo
     A hemisphere's segment is clipped to z >= z_base first (see the module docstring); an
     obstacle of several FCL pieces gives the earliest contact with any of them.
     """
-    from swarmpc.obstacles.fcl_geometry import collision_objects
-    from swarmpc.obstacles.hemisphere import Hemisphere
-
     s_lo, s_hi = 0.0, 1.0
     if isinstance(obstacle, Hemisphere):
         zb, z0, z1 = float(obstacle.z), float(p0[2]), float(p1[2])
@@ -1004,8 +999,6 @@ def check_workspace(scenario: Any, fl: _Flight) -> Check:
     a bound (margin < -CLEARANCE_TOL) and on a margin below R^p that is deeper than at the
     start beyond the contract tolerance (the rule of ``protection_zone``).
     """
-    from swarmpc.framework.workspace import KEYS, UNBOUNDED
-
     ws = getattr(scenario, "workspace", UNBOUNDED)
     rp = float(scenario.mpc.protection_radius)
     empty = {"bounded": False, "samples_outside": 0, "zone_intrusions": 0, "min_margin_m": None}
@@ -1294,8 +1287,6 @@ def verify_result(directory: str | os.PathLike[str]) -> Certificate:
         Missing directory, not a result directory, invalid ``scenario.toml``, or a malformed
         ``trajectory.csv`` (the message names the file, row and column).
     """
-    from swarmpc.framework.scenario import load_scenario
-
     directory = Path(directory)
     scenario_path, trajectory_path = _result_files(directory)
     sc = load_scenario(scenario_path)

@@ -20,9 +20,11 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from swarmpc.framework import registry
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.formation import desired_positions
 from swarmpc.framework.leader import LeaderSegment, VirtualLeader
+from swarmpc.framework.scenario import DEFAULT_MODEL
 
 __all__ = [
     "LATTICES",
@@ -209,9 +211,6 @@ def make_params(cls: type[_P], params: Mapping[str, Any], what: str = "generator
 
 def default_model() -> Any:
     """An instance of the default motion model (its Table 5 bounds size the leader's turn)."""
-    from swarmpc.framework import registry
-    from swarmpc.framework.scenario import DEFAULT_MODEL
-
     return registry.models.get(DEFAULT_MODEL)()
 
 
@@ -305,7 +304,7 @@ def column_offsets(n: int, spacing: float, abreast: int) -> np.ndarray:
 
 def assign_slots(prev: np.ndarray, slots: np.ndarray) -> np.ndarray:
     """``slots`` reordered so that row i is UAV i's slot: least summed squared displacement."""
-    from scipy.optimize import linear_sum_assignment
+    from scipy.optimize import linear_sum_assignment  # deferred: scipy.optimize (slow to import)
 
     cost = ((prev[:, None, :] - slots[None, :, :]) ** 2).sum(axis=-1)
     rows, cols = linear_sum_assignment(cost)
@@ -433,8 +432,6 @@ class Corridor:
     def clearance(self, table: Mapping[str, Any]) -> tuple[float, float]:
         """Smallest signed distance (m) of the obstacle ``table`` (a registered kind, optional
         ``velocity_mps``) to the leader's path and to the start points."""
-        from swarmpc.framework import registry
-
         config = {k: v for k, v in table.items() if k != "velocity_mps"}
         obstacle = registry.obstacles.get(table["kind"]).from_config(config, "obstacles")
         path = self.path(table.get("velocity_mps"))
