@@ -369,7 +369,7 @@ def test_unknown_sweep_exits_2(capsys):
 
 def test_module_entry_is_the_cli_with_the_field_family(monkeypatch):
     seen = []
-    monkeypatch.setattr("swarmpc.cli.main", lambda argv: seen.append(argv) or 0)
+    monkeypatch.setattr(sweeps, "swarmpc_main", lambda argv: seen.append(argv) or 0)
     assert sweeps.main(["safety", "--seeds", "3", "--obstacles", "4"]) == 0
     assert sweeps.main(["safety", "--families", "forest"]) == 0
     assert sweeps.main(["safety", "--courses=validation/courses"]) == 0

@@ -8,6 +8,7 @@ safety``) and :func:`fault_sweep` (``swarmpc validate --faults``).
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
 __all__ = ["fault_sweep", "safety_sweep", "validate"]
@@ -21,7 +22,5 @@ _API = {
 
 def __getattr__(name: str) -> Any:
     if name in _API:
-        import importlib
-
         return getattr(importlib.import_module(_API[name]), name)
     raise AttributeError(f"module 'swarmpc.validation' has no attribute {name!r}")

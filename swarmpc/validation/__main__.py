@@ -5,11 +5,11 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+from swarmpc.cli import main as swarmpc_main
+
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``swarmpc validate`` with ``argv`` (default: the command line); the exit code."""
-    from swarmpc.cli import main as swarmpc_main
-
     return swarmpc_main(["validate", *(sys.argv[1:] if argv is None else argv)])
 
 

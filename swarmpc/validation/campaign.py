@@ -27,7 +27,13 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from swarmpc.framework import registry
 from swarmpc.framework.errors import ConfigurationError, PluginError
+from swarmpc.validation.closed_loop import run_closed_loop, summarise_run
+from swarmpc.validation.executors import SerialExecutor, inherits_parent_state
+from swarmpc.validation.instances import record_instances
+from swarmpc.validation.report import write_report
+from swarmpc.validation.same_instance import compare
 
 #: number of progress reports of the same-instance part
 PROGRESS_CHUNKS = 10
@@ -45,16 +51,14 @@ def check_solvers(names: Iterable[str], option: str = "solvers") -> list[str]:
     PluginError
         An unknown or broken solver (the message lists the known solvers).
     """
-    from swarmpc.framework.registry import solvers
-
     out = list(dict.fromkeys(str(s).strip() for s in names if str(s).strip()))
     if not out:
         raise ConfigurationError(
-            f"must name at least one solver; known: {', '.join(solvers.names())}", option
+            f"must name at least one solver; known: {', '.join(registry.solvers.names())}", option
         )
     for name in out:
         try:
-            solvers.get(name)
+            registry.solvers.get(name)
         except PluginError as exc:
             raise PluginError(f"{option}: {exc}") from None
     return out
@@ -92,8 +96,6 @@ def same_instances(
     ``prime``: solve the first instance in this process before the pool starts, so that
     forked workers inherit every solver's compiled kernels.
     """
-    from swarmpc.validation.same_instance import compare
-
     rows: list[dict[str, Any]] = []
     start = 0
     if prime and instances:
@@ -163,11 +165,6 @@ def validate(
     PluginError
         An unknown solver.
     """
-    from swarmpc.validation.closed_loop import run_closed_loop, summarise_run
-    from swarmpc.validation.executors import SerialExecutor, inherits_parent_state
-    from swarmpc.validation.instances import record_instances
-    from swarmpc.validation.report import write_report
-
     n_seeds = positive_int(seeds, "seeds")
     every = positive_int(every, "every")
     if not (instances or closed_loop):

@@ -30,6 +30,10 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.framework.metrics import run_metrics
+from swarmpc.framework.simulator import simulate
+from swarmpc.validation.executors import SerialExecutor
+
 #: violation above which an applied plan counts as violating a hard constraint (as in
 #: :func:`swarmpc.validation.same_instance.summarise`)
 VIOLATION_TOLERANCE = 1e-6
@@ -111,8 +115,6 @@ def summarise_run(run: Any) -> LoopRun:
     KeyboardInterrupt
         The run was interrupted (a partial run is not a sample of the comparison).
     """
-    from swarmpc.framework.metrics import run_metrics
-
     if run.interrupted:
         raise KeyboardInterrupt
     K = run.steps_done
@@ -155,8 +157,6 @@ def summarise_run(run: Any) -> LoopRun:
 
 def closed_loop_task(scenario: Any, solver_name: str, seed: int) -> LoopRun:
     """Run the closed loop of ``scenario`` with ``solver_name`` and ``seed``; its figures."""
-    from swarmpc.framework.simulator import simulate
-
     return summarise_run(simulate(scenario, solver_name=solver_name, seed=seed))
 
 
@@ -186,8 +186,6 @@ def run_closed_loop(
     on_done
         Called with each run as it completes (progress), in completion order.
     """
-    from swarmpc.validation.executors import SerialExecutor
-
     ex = executor if executor is not None else SerialExecutor()
     known = dict(known or {})
     pairs = [(name, int(s)) for name in solver_names for s in seeds]

@@ -95,7 +95,7 @@ def pool_context() -> multiprocessing.context.BaseContext:
 
 def _dask() -> Any:
     try:
-        import distributed
+        import distributed  # deferred: distributed (heavy, optional extra)
     except ImportError as exc:
         raise MissingDependencyError(
             f"--scheduler needs the optional dependency Dask (distributed): {DASK_HINT}"

@@ -30,6 +30,8 @@ import numpy as np
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.problem import MPCProblem
+from swarmpc.framework.results import atomic_write
+from swarmpc.framework.simulator import simulate
 
 PHASES = ("open flight", "obstacle nearby", "formation change")
 #: version of the pickled instance file layout
@@ -105,8 +107,6 @@ def record_instances(
     -------
     (list of Instance, RunResult)
     """
-    from swarmpc.framework.simulator import simulate
-
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ConfigurationError(f"must be an integer >= 1, got {every!r}", "every")
     changes = scenario.formation.change_times
@@ -136,8 +136,6 @@ def record_instances(
 
 def save_instances(instances: Sequence[Instance], path: str | Path) -> Path:
     """Write ``instances`` to ``path`` (pickle; same swarmpc version to read back)."""
-    from swarmpc.framework.results import atomic_write
-
     path = Path(path)
     data = pickle.dumps({"version": FILE_VERSION, "instances": list(instances)})
     atomic_write(path, data)

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.framework.lazy import require
 from swarmpc.framework.results import atomic_write, json_ready, versions
 from swarmpc.validation.closed_loop import METRICS, LoopRun, aggregate
 from swarmpc.validation.instances import PHASES
@@ -280,10 +281,8 @@ def targets(
 
 
 def _figure(figsize: tuple[float, float]) -> Any:
-    from swarmpc.framework.lazy import require
-
     require("matplotlib").use("Agg")
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # deferred: matplotlib (heavy)
 
     return Figure(figsize=figsize, dpi=110, layout="constrained")
 
@@ -296,7 +295,7 @@ def _save(fig: Any, path: Path) -> Path:
 
 
 def _colours(names: Sequence[str]) -> dict[str, Any]:
-    from matplotlib import colormaps
+    from matplotlib import colormaps  # deferred: matplotlib (heavy)
 
     cmap = colormaps["tab10"]
     return {n: cmap(i % 10) for i, n in enumerate(names)}

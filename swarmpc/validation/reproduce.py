@@ -20,6 +20,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from swarmpc.framework.results import write_results
+from swarmpc.framework.simulator import simulate
+from swarmpc.validation.campaign import positive_int, report_dir, validate
 from swarmpc.validation.report import FIG22_SOLVERS
 
 #: the paper's figures checked (section 5; Table 9 for the solve time)
@@ -290,10 +293,6 @@ def reproduce(
     dict
         The ``reproduce.json`` document.
     """
-    from swarmpc.framework.results import write_results
-    from swarmpc.framework.simulator import simulate
-    from swarmpc.validation.campaign import positive_int, report_dir, validate
-
     positive_int(seeds, "seeds")
     positive_int(every, "every")
     out = report_dir(out)

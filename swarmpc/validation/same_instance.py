@@ -41,6 +41,8 @@ import numpy as np
 
 from swarmpc.framework.problem import deb_better
 from swarmpc.framework.protocols import Solver
+from swarmpc.framework.simulator import make_solver
+from swarmpc.solvers.ipopt import IpoptSolver
 from swarmpc.validation.instances import PHASES, Instance
 
 #: name of the multi-start IPOPT reference in the result rows
@@ -56,8 +58,6 @@ def replay_solver(name: str) -> Solver:
     """
     key = ("solver", name)
     if key not in _SOLVERS:
-        from swarmpc.framework.simulator import make_solver
-
         opts = {"warm_start_multipliers": False} if name == "ipopt" else {}
         _SOLVERS[key] = make_solver(name, opts)
     return _SOLVERS[key]
@@ -68,8 +68,6 @@ def reference_solver(tolerance: float = 1e-6) -> Solver:
     the shared feasibility ``tolerance`` (summed violation, so never looser than it)."""
     key = ("reference", float(tolerance))
     if key not in _SOLVERS:
-        from swarmpc.solvers.ipopt import IpoptSolver
-
         _SOLVERS[key] = IpoptSolver(
             warm_start_multipliers=False,
             retry_cold=False,

@@ -33,13 +33,27 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import statistics
 import sys
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.cli import main as swarmpc_main
+from swarmpc.framework.courses import MAX_COURSE_UAVS, CourseParams, course_table
+from swarmpc.framework.courses.layout import check_count
+from swarmpc.framework.errors import ConfigurationError, PluginError
+from swarmpc.framework.faults import FaultSettings
+from swarmpc.framework.generator import MAX_OBSTACLES, GeneratorParams, generate_scenario
+from swarmpc.framework.metrics import run_metrics
+from swarmpc.framework.results import atomic_write, json_ready, write_results
+from swarmpc.framework.scenario import load_scenario, scenario_from_table
+from swarmpc.framework.simulator import simulate
+from swarmpc.framework.verify import verify_result, write_certificate
+from swarmpc.validation.executors import SerialExecutor
+from swarmpc.validation.report import csv_text, md_table
 
 LOSSES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 DELAYS = (0, 1, 2, 3, 4)
@@ -93,8 +107,6 @@ SAFETY_COLUMNS = (
 
 
 def _metrics(run: Any) -> dict[str, Any]:
-    from swarmpc.framework.metrics import run_metrics
-
     m = run_metrics(run)
     return {
         "min_separation_m": m["min_separation_m"],
@@ -111,10 +123,6 @@ def _metrics(run: Any) -> dict[str, Any]:
 def fault_task(scenario: Any, loss: float, delay: int, noise: float, seed: int) -> dict:
     """One closed-loop run of ``scenario`` over a faulty channel (the scenario's other
     ``[faults]`` keys kept)."""
-    import dataclasses
-
-    from swarmpc.framework.simulator import simulate
-
     faults = dataclasses.replace(
         scenario.faults, packet_loss=loss, delay_steps=delay, position_noise_m=noise, seed=seed
     )
@@ -166,19 +174,11 @@ def fault_sweep(
 
 # --------------------------------------------------------------------------- reports
 def _write(path: Path, text: str | bytes) -> None:
-    from swarmpc.framework.results import atomic_write
-
     atomic_write(path, text)
 
 
 def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
     """The margin rules of :mod:`swarmpc.framework.faults` with the scenario's numbers."""
-    import dataclasses
-    import math
-
-    from swarmpc.framework.faults import FaultSettings
-    from swarmpc.validation.report import md_table
-
     f = getattr(scenario, "faults", None) or FaultSettings()
     model, dt = scenario.model, scenario.dt
     rule = dataclasses.replace(f, position_noise_m=0.0).margin_rule(model, dt)
@@ -271,8 +271,6 @@ def write_fault_report(
     scenario
         The scenario swept; when given, the report lists its margin rules and numbers.
     """
-    from swarmpc.validation.report import csv_text, md_table
-
     out.mkdir(parents=True, exist_ok=True)
     _write(out / "faults.csv", csv_text(FAULT_COLUMNS, rows))
     _fault_figure(rows, out / "faults.png", rp)
@@ -336,10 +334,10 @@ def write_fault_report(
 def _fault_figure(rows: Sequence[dict], path: Path, rp: float) -> None:
     """Min separation and mean formation error against loss, one line per delay, one
     column per noise level."""
-    import matplotlib
+    import matplotlib  # deferred: matplotlib (heavy)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib (heavy)
 
     delays = sorted({r["delay_steps"] for r in rows})
     noises = sorted({float(r["position_noise_m"]) for r in rows})
@@ -399,10 +397,6 @@ class SafetyCase:
         """Refuse a bad family, swarm size or duration (ConfigurationError naming the option)
         before any seed is tried, so that a refused seed can only be a course the generator
         cannot place."""
-        from swarmpc.framework.courses import MAX_COURSE_UAVS, CourseParams
-        from swarmpc.framework.courses.layout import check_count
-        from swarmpc.framework.generator import MAX_OBSTACLES, GeneratorParams
-
         if self.family not in SAFETY_FAMILIES:
             raise ConfigurationError(
                 f"unknown family {self.family!r} (allowed: {', '.join(SAFETY_FAMILIES)})",
@@ -425,11 +419,8 @@ class SafetyCase:
         """The TOML-shaped table of the course of ``seed`` (ConfigurationError when the
         generator cannot place it)."""
         if self.family == "field":
-            from swarmpc.framework.generator import generate_scenario
-
             duration = FIELD_DURATION_S if self.duration_s is None else self.duration_s
             return generate_scenario(self.n_uav, self.n_obstacles, seed, duration_s=duration)
-        from swarmpc.framework.courses import course_table
 
         duration = {} if self.duration_s is None else {"duration_s": self.duration_s}
         return course_table(self.family, self.n_uav, seed, **duration)
@@ -437,8 +428,6 @@ class SafetyCase:
     def scenario(self, seed: int) -> Any:
         """The loaded scenario of ``seed``, :attr:`overrides` applied (the loader's
         ConfigurationError otherwise)."""
-        from swarmpc.framework.scenario import scenario_from_table
-
         where = f"{self.family} course, seed {seed}"
         return scenario_from_table(self.table(seed), where, self.overrides)
 
@@ -471,8 +460,6 @@ class CourseFile:
         return Path(self.path).stem
 
     def _load(self, duration: bool) -> Any:
-        from swarmpc.framework.scenario import load_scenario
-
         overrides = list(self.overrides)
         if duration and self.duration_s is not None:
             overrides.append(f"scenario.duration_s={float(self.duration_s)!r}")
@@ -490,8 +477,6 @@ class CourseFile:
             ``duration_s`` (its leader segments or formation schedule are shorter, or the
             length is not a multiple of its ``dt_s``).
         """
-        from swarmpc.framework.errors import PluginError
-
         try:
             s = self._load(duration=True)
         except (ConfigurationError, PluginError) as exc:
@@ -658,8 +643,6 @@ def _formation_row(summary: dict[str, Any], window_s: float = REGAIN_WINDOW_S) -
     loss), ``"open"`` (a judged loss was not regained) or ``"unjudged"`` (only losses that
     were not judged).
     """
-    import statistics
-
     gaps = summary.get("formation_gaps") or []
     phases = summary.get("formed") or []
     end = summary.get("end_s")
@@ -708,12 +691,6 @@ def safety_task(case: SafetyCase | CourseFile, seed: int, solver: str, out: str)
     A run that raises is recorded (``error``, not certified, first failed check ``error``)
     so that one failure does not lose the sweep.
     """
-    import time
-
-    from swarmpc.framework.results import write_results
-    from swarmpc.framework.simulator import simulate
-    from swarmpc.framework.verify import verify_result, write_certificate
-
     t0 = time.perf_counter()
     directory = Path(out) / "runs" / case.family / solver / f"seed-{seed}"
     row: dict[str, Any] = {
@@ -749,7 +726,6 @@ def prime_workers(
     """Fly the first step of one course per obstacle-kind table with every solver in this
     process, so that workers forked afterwards inherit the compiled kernels and solvers
     (:func:`swarmpc.validation.executors.inherits_parent_state`)."""
-    from swarmpc.framework.simulator import simulate
 
     def stop(_k: int, _res: Any) -> None:
         raise KeyboardInterrupt
@@ -779,8 +755,6 @@ def safety_sweep(
     ``seeds`` maps a family (a course file's stem) to its seeds; ``on_done`` is called with
     each row as it completes (in completion order; the progress of the CLI).
     """
-    from swarmpc.validation.executors import SerialExecutor
-
     ex = executor if executor is not None else SerialExecutor()
     tasks = [
         (c, int(s), name, str(out)) for c in cases for s in seeds[c.family] for name in solvers
@@ -799,7 +773,6 @@ def safety_sweep(
 
 def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, Any]:
     """The figures of one family and solver (or one solver over every family)."""
-    import statistics
 
     def runs_with(key: str) -> int:
         return sum(1 for r in rows if r[key])
@@ -956,9 +929,6 @@ def write_safety_report(
 ) -> dict[str, Any]:
     """``safety.csv`` (one row per run), ``safety.json`` (:func:`summarise_safety`) and
     ``safety.md`` in ``out``; returns the JSON document."""
-    from swarmpc.framework.results import json_ready
-    from swarmpc.validation.report import csv_text, md_table
-
     out.mkdir(parents=True, exist_ok=True)
     doc = summarise_safety(rows, excluded, {"command": command, **(meta or {})})
     _write(out / "safety.csv", csv_text(SAFETY_COLUMNS, rows))
@@ -1027,8 +997,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     --families field [OPTIONS]`` (the obstacle fields of the generator, 6 obstacles and
     30 s unless ``--obstacles`` / ``--duration`` say otherwise; ``--families`` or
     ``--courses`` among the options replaces ``--families field``); the exit code."""
-    from swarmpc.cli import main as swarmpc_main
-
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] != "safety":
         print(
