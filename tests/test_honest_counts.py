@@ -170,9 +170,9 @@ def hold_run(sc, **_):
 
 
 def test_swarmpc_run_prints_the_line(tmp_path, monkeypatch, capsys):
-    import swarmpc.framework.simulator as simulator
+    import swarmpc.commands.run_cmd as run_cmd
 
-    monkeypatch.setattr(simulator, "simulate", hold_run)
+    monkeypatch.setattr(run_cmd, "simulate", hold_run)
     source = tmp_path / "wall.toml"
     source.write_text(HEADER + WALL)
     out = tmp_path / "out"

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from swarmpc.framework.animation import animate
+
 
 def cmd_animate(args: argparse.Namespace) -> int:
     """Write the animation and print its path (the only line on stdout, as ``swarmpc plot``).
@@ -24,8 +26,6 @@ def cmd_animate(args: argparse.Namespace) -> int:
     int
         0.
     """
-    from swarmpc.framework.animation import animate
-
     path = animate(args.directory, args.out, args.format, args.fps, args.every)
     print(path)
     return 0

@@ -7,6 +7,11 @@ import shlex
 from pathlib import Path
 from typing import Any
 
+from swarmpc.commands.validate_cmd import _Progress
+from swarmpc.framework.scenario import load_scenario
+from swarmpc.validation.executors import check_workers, describe, make_executor
+from swarmpc.validation.reproduce import reproduce, verdict
+
 
 def command_line(args: Any) -> str:
     """The canonical command line of ``args`` (quoted in report.md)."""
@@ -24,11 +29,6 @@ def command_line(args: Any) -> str:
 
 def cmd_reproduce(args: Any) -> int:
     """Fly, compare and write ``DIR/report.md`` and ``DIR/reproduce.json``; print the table."""
-    from swarmpc.commands.validate_cmd import _Progress
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.validation.executors import check_workers, describe, make_executor
-    from swarmpc.validation.reproduce import reproduce, verdict
-
     check_workers(args.workers)
     sc = load_scenario(args.scenario, args.set)
     with make_executor(args.workers, None) as ex:

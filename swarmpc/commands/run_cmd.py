@@ -11,6 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.figures import draw_figures
+from swarmpc.framework.results import write_results
+from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.simulator import simulate
 
 log = logging.getLogger(__name__)
 
@@ -113,10 +117,6 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
 
 def cmd_run(args: Any) -> int:
     """Run the closed loop and write the result directory."""
-    from swarmpc.framework.results import write_results
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.framework.simulator import simulate
-
     sc = load_scenario(args.scenario, args.set)
     solver_name = args.solver or sc.solver_name
     out = Path(args.out) if args.out else Path("runs") / f"{sc.name}-{solver_name}"
@@ -140,9 +140,6 @@ def cmd_run(args: Any) -> int:
 
 def cmd_plot(args: Any) -> int:
     """Redraw the figures of a result directory."""
-
-    from swarmpc.framework.figures import draw_figures
-
     d = Path(args.directory)
     if not (d / "trajectory.csv").is_file():
         raise ConfigurationError("not a result directory (no trajectory.csv)", str(d))

@@ -9,7 +9,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+from swarmpc.framework.courses import generate_course_text
 from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.generator import generate_scenario_text
+from swarmpc.framework.scenario import (
+    load_scenario,
+    shipped_scenario_text,
+    shipped_scenarios,
+    summary,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -30,8 +38,6 @@ def cmd_check(args: argparse.Namespace) -> int:
     int
         0; an invalid scenario raises :class:`ConfigurationError` (exit code 2 in the CLI).
     """
-    from swarmpc.framework.scenario import load_scenario, summary
-
     scenario = load_scenario(getattr(args, "scenario", None), getattr(args, "set", None) or ())
     print(summary(scenario))
     print("ok: the scenario is valid")
@@ -40,8 +46,6 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def _description(name: str) -> str:
     """The ``[scenario] description`` of a shipped scenario, read without validating it."""
-    from swarmpc.framework.scenario import shipped_scenario_text
-
     try:
         data = tomllib.loads(shipped_scenario_text(name))
     except (tomllib.TOMLDecodeError, ConfigurationError) as exc:
@@ -65,8 +69,6 @@ def _generated_text(args: argparse.Namespace) -> tuple[str, str]:
     family = getattr(args, "family", None)
     obstacles = getattr(args, "obstacles", None)
     if family is None:
-        from swarmpc.framework.generator import generate_scenario_text
-
         m = 0 if obstacles is None else obstacles
         what = f"{args.uavs} UAVs, {m} obstacles, seed {args.seed}"
         return generate_scenario_text(args.uavs, m, args.seed), what
@@ -75,7 +77,6 @@ def _generated_text(args: argparse.Namespace) -> tuple[str, str]:
             "applies to the random field only: a course family places its own obstacles",
             "--obstacles",
         )
-    from swarmpc.framework.courses import generate_course_text
 
     what = f"{family} course, {args.uavs} UAVs, seed {args.seed}"
     return generate_course_text(family, args.uavs, args.seed), what
@@ -126,8 +127,6 @@ def cmd_scenario(args: argparse.Namespace) -> int:
     int
         0.
     """
-    from swarmpc.framework.scenario import shipped_scenario_text, shipped_scenarios
-
     command = getattr(args, "scenario_command", None)
     if command == "list":
         names = shipped_scenarios()

@@ -34,7 +34,26 @@ import time
 from pathlib import Path
 from typing import Any
 
+from swarmpc.commands.validate_cmd import solver_names
 from swarmpc.framework.errors import ConfigurationError
+from swarmpc.validation.executors import (
+    SerialExecutor,
+    check_workers,
+    describe,
+    inherits_parent_state,
+    make_executor,
+)
+from swarmpc.validation.sweeps import (
+    SAFETY_FAMILIES,
+    SafetyCase,
+    accepted_seeds,
+    course_files,
+    describe_courses,
+    prime_workers,
+    safety_sweep,
+    safety_table,
+    write_safety_report,
+)
 
 #: ``--families`` when neither it nor ``--courses`` is given
 DEFAULT_FAMILIES = "forest,walls,urban,movers"
@@ -54,8 +73,6 @@ _FAMILY_ONLY = (
 def _families(text: str) -> list[str]:
     """The ``--families`` list (order kept, duplicates dropped), checked against the
     families of the sweep."""
-    from swarmpc.validation.sweeps import SAFETY_FAMILIES
-
     names = list(dict.fromkeys(s.strip() for s in str(text).split(",") if s.strip()))
     allowed = ", ".join(SAFETY_FAMILIES)
     if not names:
@@ -125,8 +142,6 @@ def _verdict(row: dict[str, Any]) -> str:
 
 
 def _print_table(doc: dict[str, Any]) -> None:
-    from swarmpc.validation.sweeps import safety_table
-
     header, rows = safety_table(doc)
     cells = [header[:10], *[[str(c) for c in r[:10]] for r in rows]]
     width = [max(len(r[j]) for r in cells) for j in range(10)]
@@ -141,8 +156,6 @@ def _course_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, dict[s
     """The :class:`~swarmpc.validation.sweeps.CourseFile` of ``--courses`` and what each
     holds (:func:`~swarmpc.validation.sweeps.describe_courses`), every file loaded
     (ConfigurationError naming ``--courses`` otherwise)."""
-    from swarmpc.validation.sweeps import course_files, describe_courses
-
     if _given(args, "families") is not None:
         raise ConfigurationError(
             "cannot be combined with --families: the course files are flown instead of the "
@@ -163,8 +176,6 @@ def _course_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, dict[s
 def _family_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, int]]:
     """The :class:`~swarmpc.validation.sweeps.SafetyCase` of ``--families`` (checked) and
     the seed options (``n_seeds``, ``first_seed``, ``n_uav``)."""
-    from swarmpc.validation.sweeps import SafetyCase
-
     families_text = _given(args, "families")
     families = _families(DEFAULT_FAMILIES if families_text is None else families_text)
     seeds_given = _given(args, "seeds")
@@ -194,21 +205,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         ``first_seed``, ``solvers``, ``uavs``, ``obstacles``, ``duration``, ``workers``,
         ``scheduler``, ``out``, ``quiet`` (None: the option was not given).
     """
-    from swarmpc.commands.validate_cmd import solver_names
-    from swarmpc.validation.executors import (
-        SerialExecutor,
-        check_workers,
-        describe,
-        inherits_parent_state,
-        make_executor,
-    )
-    from swarmpc.validation.sweeps import (
-        accepted_seeds,
-        prime_workers,
-        safety_sweep,
-        write_safety_report,
-    )
-
     if getattr(args, "sweep_command", None) != "safety":
         raise ConfigurationError(
             f"unknown sweep {getattr(args, 'sweep_command', None)!r} (allowed: safety)", "sweep"

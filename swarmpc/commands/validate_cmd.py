@@ -14,6 +14,7 @@ The tasks run on the executor of :func:`swarmpc.validation.executors.make_execut
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shlex
 import sys
@@ -23,6 +24,10 @@ from pathlib import Path
 from typing import Any
 
 from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.scenario import load_scenario
+from swarmpc.validation.campaign import check_solvers, positive_int, report_dir, validate
+from swarmpc.validation.executors import check_workers, describe, make_executor
+from swarmpc.validation.sweeps import fault_sweep, write_fault_report
 
 
 class _Progress:
@@ -50,8 +55,6 @@ def solver_names(text: str) -> list[str]:
     PluginError
         An unknown or broken solver (the message lists the known solvers).
     """
-    from swarmpc.validation.campaign import check_solvers
-
     return check_solvers(str(text).split(","), "--solvers")
 
 
@@ -86,8 +89,6 @@ def command_line(args: Any, out: Path) -> str:
 
 
 def _out_dir(args: Any, scenario_name: str) -> Path:
-    from swarmpc.validation.campaign import report_dir
-
     return report_dir(Path(args.out) if args.out else Path("validation") / scenario_name, "--out")
 
 
@@ -141,12 +142,6 @@ def _numbers(text: str, option: str, kind: type) -> list:
 def _fault_sweep(args: Any) -> int:
     """``--faults``: the communication-fault sweep (swarmpc.validation.sweeps) over
     ``--noises`` x ``--losses`` x ``--delays``."""
-    import dataclasses
-
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.validation.executors import check_workers, make_executor
-    from swarmpc.validation.sweeps import fault_sweep, write_fault_report
-
     check_workers(args.workers)
     sc = load_scenario(args.scenario, args.set)
     out = _out_dir(args, sc.name)
@@ -209,10 +204,6 @@ def _fault_sweep(args: Any) -> int:
 def cmd_validate(args: Any) -> int:
     """Parse the options, run :func:`swarmpc.validation.campaign.validate` and print a short
     table; exit code 0."""
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.validation.campaign import positive_int, validate
-    from swarmpc.validation.executors import check_workers, describe, make_executor
-
     if args.faults:
         return _fault_sweep(args)
     n_seeds = positive_int(args.seeds, "--seeds")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from swarmpc.framework.verify import verify_result, write_certificate
+
 
 def cmd_verify(args: Any) -> int:
     """Verify ``args.directory``, print the certificate, optionally write it as JSON.
@@ -11,8 +13,6 @@ def cmd_verify(args: Any) -> int:
     Returns 0 when every check passes, 1 when one fails; a user error (missing or malformed
     directory) raises ConfigurationError, which the CLI maps to one line and exit code 2.
     """
-    from swarmpc.framework.verify import verify_result, write_certificate
-
     certificate = verify_result(args.directory)
     print(certificate.text())
     if args.json:
