@@ -1,6 +1,8 @@
 """The package's layering, read from its source: module-level imports form no cycle, the core
-(the problem definition and the plugin contracts) imports nothing above it, and the built-in
-plugins (models, obstacles, solvers) import only the core and each other."""
+(the problem definition and the plugin contracts) imports nothing above it, the built-in
+plugins (models, obstacles, solvers) import only the core and each other, and an import
+inside a function is one of the heavy dependencies or says why it is deferred (README,
+"Layering and imports")."""
 
 from __future__ import annotations
 
@@ -28,12 +30,27 @@ CORE = {
     )
 } | {"swarmpc", "swarmpc.framework"}  # the packages' __init__ (swarmpc's: the version, errors)
 PLUGINS = ("swarmpc.models", "swarmpc.obstacles", "swarmpc.solvers")
+#: third-party packages slow to import or optional at import: imported inside the function
+#: that needs them (README, "Layering and imports"); any other import inside a function
+#: carries a ``# deferred: <why>`` comment
+HEAVY = {
+    "PIL",
+    "casadi",
+    "dask",
+    "distributed",
+    "fcl",
+    "llvmlite",
+    "matplotlib",
+    "mpl_toolkits",
+    "numba",
+    "scipy",
+    "tomli_w",
+}
 
 
 def module_imports() -> dict[str, set[str]]:
     """Module -> the swarmpc modules it imports at module level (not inside functions, where
-    an import is deferred on purpose: heavy optional dependencies, or a plugin the
-    controller names)."""
+    an import is deferred on purpose: a heavy dependency, or an import cycle)."""
     names = {}
     for path in ROOT.rglob("*.py"):
         parts = path.relative_to(ROOT.parent).with_suffix("").parts
@@ -87,3 +104,46 @@ def test_the_builtin_plugins_import_only_the_core_and_each_other():
     for name in sorted(n for n in graph if n.startswith(PLUGINS)):
         above = {t for t in graph[name] if t not in CORE and not t.startswith(PLUGINS)}
         assert not above, (name, sorted(above))
+
+
+def deferred_imports_without_reason(root: Path = ROOT) -> list[str]:
+    """``file:line`` of every import inside a function (at any depth) of the ``.py`` files
+    under ``root`` that is neither of a :data:`HEAVY` package nor marked ``# deferred:`` on
+    one of its lines."""
+    bad: list[tuple[str, int]] = []
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        lines = text.splitlines()
+        for func in ast.walk(ast.parse(text)):
+            if not isinstance(func, ast.FunctionDef | ast.AsyncFunctionDef):
+                continue
+            for node in ast.walk(func):
+                if isinstance(node, ast.Import):
+                    tops = {a.name.split(".")[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom):
+                    tops = {(node.module or "").split(".")[0] if node.level == 0 else "."}
+                else:
+                    continue
+                if tops <= HEAVY:
+                    continue
+                if any("# deferred:" in ln for ln in lines[node.lineno - 1 : node.end_lineno]):
+                    continue
+                bad.append((path.relative_to(root.parent).as_posix(), node.lineno))
+    return [f"{name}:{line}" for name, line in sorted(set(bad))]
+
+
+def test_imports_inside_functions_are_heavy_or_say_why(tmp_path):
+    bad = deferred_imports_without_reason()
+    assert not bad, (
+        "import inside a function, neither of a heavy dependency nor marked "
+        "'# deferred: <why>' (move it to the top of the module): " + ", ".join(bad)
+    )
+    # the walk finds one
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "m.py").write_text(
+        "import math\n\n\ndef f():\n    import json\n    import numba\n"
+        "    from os import path  # deferred: a reason\n\n    def g():\n"
+        "        from pkg import m\n"
+    )
+    assert deferred_imports_without_reason(pkg) == ["pkg/m.py:5", "pkg/m.py:10"]
