@@ -51,9 +51,10 @@ class MPCSettings:
         ``"semi"``: the paper's xy and z subproblems solved one after the other, each with
         the other's controls fixed (in the order of ``semi_order``); ``"coupled"``: all
         three controls jointly; ``"auto"`` (default): the solver's ``preferred_decoupling``
-        (the PIO family and PSO: ``"semi"`` as in the paper; IPOPT: ``"coupled"``; measured on the paper run, semi-decoupled IPOPT hugs the clearance of
-        the xy subproblem with a fixed altitude plan and flew 11 m into mountain area 2,
-        coupled IPOPT kept every clearance).
+        (the PIO family and PSO: ``"semi"`` as in the paper; IPOPT: ``"coupled"``; measured
+        on the paper run, semi-decoupled IPOPT hugs the clearance of the xy subproblem with
+        a fixed altitude plan and flew 11 m into mountain area 2, coupled IPOPT kept every
+        clearance).
     ray_only
         Use the velocity ray ahead of the UAV, not the whole line, for d^ss, d^cs, d^hs and
         z_n (docs/paper_reading.md, eqs. 12-18). True.
