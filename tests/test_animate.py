@@ -42,7 +42,7 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     sc = load_scenario(None, [f"scenario.duration_s={DURATION_S}"])
     out = tmp_path_factory.mktemp("run")
-    write_results(simulate(sc), out, figures=False)
+    write_results(simulate(sc), out)
     return out
 
 

@@ -619,6 +619,7 @@ def window_scenario(solver: str) -> dict:
 
 @pytest.fixture(scope="module", params=["ipopt", "apcmpio"])
 def window_flight(request, tmp_path_factory):
+    from swarmpc.framework.figures import draw_figures
     from swarmpc.framework.results import write_results
     from swarmpc.framework.scenario import scenario_from_dict
     from swarmpc.framework.simulator import simulate
@@ -626,7 +627,8 @@ def window_flight(request, tmp_path_factory):
 
     sc = scenario_from_dict(window_scenario(request.param))
     run = simulate(sc, solver_name=request.param)
-    out = write_results(run, tmp_path_factory.mktemp(f"window_{request.param}"), figures=True)
+    out = write_results(run, tmp_path_factory.mktemp(f"window_{request.param}"))
+    draw_figures(out)
     return sc, run, out, verify_result(out)
 
 

@@ -52,7 +52,7 @@ def apcmpio_run(request, tmp_path_factory):
     """The whole paper mission driven by APCMPIO and by IPOPT (the checks hold for both)."""
     out = tmp_path_factory.mktemp(request.param)
     run = simulate(load_scenario(None), solver_name=request.param)
-    write_results(run, out, figures=False)
+    write_results(run, out)
     return out
 
 
@@ -120,8 +120,8 @@ def test_horizon_switches_between_long_and_short(apcmpio_run):
 def test_same_command_twice_gives_identical_trajectory(tmp_path):
     sc = load_scenario(None, ["scenario.duration_s=10"])
     a, b = tmp_path / "a", tmp_path / "b"
-    write_results(simulate(sc), a, figures=False)
-    write_results(simulate(sc), b, figures=False)
+    write_results(simulate(sc), a)
+    write_results(simulate(sc), b)
     # every column is identical except solve_time_s, a wall-clock measurement
     ra, _, _ = read_trajectory(a / "trajectory.csv")
     rb, _, _ = read_trajectory(b / "trajectory.csv")

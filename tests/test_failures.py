@@ -556,7 +556,7 @@ def test_failures_reach_run_result_csv_and_summary(paper, tmp_path):
         assert run.status[k][0].endswith("error:ValueError")
         assert run.status[k][1].endswith("non_finite_controls")
         assert run.fallback[k][0] is not None and run.fallback[k][1] is not None
-    out = write_results(run, tmp_path / "run", figures=False)
+    out = write_results(run, tmp_path / "run")
     with open(out / "trajectory.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == (K + 1) * n
@@ -582,7 +582,7 @@ def test_a_run_with_a_raising_plugin_completes(paper, tmp_path):
     assert run.steps_done == sc.n_steps and not run.interrupted
     assert np.all(np.isfinite(run.states))
     assert all("error:RuntimeError" in s for row in run.status for s in row)
-    summary = json.loads((write_results(run, tmp_path, figures=False) / "summary.json").read_text())
+    summary = json.loads((write_results(run, tmp_path) / "summary.json").read_text())
     assert sum(v for s, v in summary["status_counts"].items() if "error:RuntimeError" in s) == (
         sc.n_steps * sc.n_uav
     )

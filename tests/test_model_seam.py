@@ -14,7 +14,7 @@ import pytest
 from course_helpers import WINDOW_WALL, course
 
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.figures import load_result
+from swarmpc.framework.figures import draw_figures, load_result
 from swarmpc.framework.results import trajectory_columns, write_results
 from swarmpc.framework.scenario import dump_scenario, load_scenario
 from swarmpc.framework.simulator import simulate
@@ -139,7 +139,8 @@ def test_a_point_mass_flies_the_thin_wall_window_and_is_certified(tmp_path):
     sc = course([WINDOW_WALL], n=1, duration=12.0, model=di, workspace={"z_min_m": 0.0})
     run = simulate(sc)
     out = tmp_path / "di"
-    write_results(run, out, figures=True)
+    write_results(run, out)
+    draw_figures(out)
     cert = verify_result(out)
     assert cert.passed, cert.text()
     assert run.states[-1, 0, 1] > 110.0  # through the window

@@ -122,10 +122,10 @@ def test_verify_certifies_the_crossing_against_the_moving_obstacles(
     from swarmpc.framework.verify import verify_result
 
     sc, run = crossing
-    write_results(run, tmp_path / "moving", figures=False)
+    write_results(run, tmp_path / "moving")
     assert verify_result(tmp_path / "moving").passed
     # the flight planned against static obstacles, judged against the moving ones, fails
-    write_results(planned_static, tmp_path / "static", figures=False)
+    write_results(planned_static, tmp_path / "static")
     (tmp_path / "static" / "scenario.toml").write_text(dump_scenario(sc))
     cert = verify_result(tmp_path / "static")
     assert not cert.passed

@@ -34,7 +34,7 @@ def thin_wall(y, *, thickness=0.4, height=40.0, width=200.0):
 
 def certify(sc, tmp_path, solver="apcmpio"):
     run = simulate(sc, solver_name=solver)
-    write_results(run, tmp_path / solver, figures=False)
+    write_results(run, tmp_path / solver)
     return run, verify_result(tmp_path / solver)
 
 

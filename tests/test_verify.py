@@ -67,7 +67,7 @@ def row_of(rows, t, uav):
 def good_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("verify_good") / "run"
     run = simulate(load_scenario(None, overrides=["scenario.duration_s=20"]))
-    write_results(run, out, figures=False)
+    write_results(run, out)
     return out
 
 
@@ -333,7 +333,7 @@ def straight_flight_dir(directory, toml=THIN_POST):
         active=[[[] for _ in range(n)] for _ in range(K)],
         steps_done=K,
     )
-    write_results(run, directory, figures=False)
+    write_results(run, directory)
     (directory / "source.toml").unlink()
     return directory
 

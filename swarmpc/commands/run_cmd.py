@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 import time
@@ -12,7 +11,7 @@ from typing import Any
 
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.figures import draw_figures
-from swarmpc.framework.results import write_results
+from swarmpc.framework.results import read_summary, write_results
 from swarmpc.framework.scenario import load_scenario
 from swarmpc.framework.simulator import simulate
 
@@ -126,8 +125,10 @@ def cmd_run(args: Any) -> int:
     run = simulate(
         sc, solver_name=solver_name, seed=args.seed, on_step=progress, workers=args.workers
     )
-    write_results(run, out, figures=not args.no_figures)
-    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    write_results(run, out)
+    if not args.no_figures:
+        draw_figures(out)
+    summary = read_summary(out)
     print(summary_line(summary, out))
     if run.interrupted:
         print(

@@ -22,7 +22,7 @@ a control horizon N_m = 1; with N_m > 1 (Table 8: 3) the solver's own plan chang
 command at steps 1 .. N_m - 1, which this picture does not show.
 
 Only the files of the directory are read: :func:`~swarmpc.framework.figures.load_result` for
-the tracks and obstacle geometry, :func:`~swarmpc.framework.scenario.load_scenario` of
+the tracks and obstacle geometry, :func:`~swarmpc.framework.results.read_scenario` of
 ``scenario.toml`` for the motion model and the sample period. matplotlib runs with the Agg
 backend; a GIF is written by Pillow (shipped with matplotlib), an MP4 by ffmpeg.
 """
@@ -54,7 +54,7 @@ from swarmpc.framework.figures import (
     surface_artist,
     uav_colour,
 )
-from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.results import read_scenario, result_directory
 
 __all__ = [
     "DPI",
@@ -358,15 +358,6 @@ def _output(directory: Path, out: str | os.PathLike[str] | None, fmt: str) -> Pa
     return path
 
 
-def _result_directory(directory: str | os.PathLike[str]) -> Path:
-    d = Path(directory)
-    if not d.is_dir():
-        raise ConfigurationError("no such directory", source=str(d))
-    if not (d / "trajectory.csv").is_file():
-        raise ConfigurationError("not a result directory (no trajectory.csv)", source=str(d))
-    return d
-
-
 def animate(
     directory: str | os.PathLike[str],
     out: str | os.PathLike[str] | None = None,
@@ -403,10 +394,10 @@ def animate(
     """
     _check_options(fps, every)
     chosen = resolve_format(fmt, out)
-    d = _result_directory(directory)
+    d = result_directory(directory, ("scenario.toml", "trajectory.csv", "leader.csv"))
     path = _output(d, out, chosen)
     result = load_result(d)
-    scenario = load_scenario(d / "scenario.toml")
+    scenario = read_scenario(d)
     horizons = predicted_horizons(result, scenario.model, scenario.dt)
     frames = frame_indices(horizons.shape[1], every)
     scene = _Scene(result, horizons, scenario.dt)

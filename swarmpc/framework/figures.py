@@ -4,7 +4,8 @@ Only the files of the directory are read, so ``swarmpc plot DIR`` can redraw a f
 
 * ``trajectory.csv`` - one row per UAV per sample (states, controls, references, solver data);
 * ``leader.csv`` - the virtual leader's states;
-* ``scenario.toml`` - the resolved scenario, read here with :mod:`tomllib` directly (obstacles,
+* ``scenario.toml`` - the resolved scenario, read as a raw TOML table
+  (:func:`~swarmpc.framework.results.read_scenario_table`: obstacles,
   sample period, formation change times), independently of the scenario validator; its
   ``[model]`` table builds the registered motion model, which gives the bounds drawn and, for
   a model whose states are not the paper's ``v, psi, lambda``, the horizontal speed, heading
@@ -18,12 +19,9 @@ and writes them all into ``DIR/figures/``. matplotlib is imported lazily, with t
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import importlib
-import json
 import math
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -38,12 +36,9 @@ from swarmpc.framework.columns import (  # noqa: F401  (TRAJECTORY_COLUMNS: publ
 )
 from swarmpc.framework.errors import ConfigurationError, PluginError
 from swarmpc.framework.lazy import require
+from swarmpc.framework.results import read_columns, read_scenario_table, read_summary
+from swarmpc.framework.settings import MPCSettings
 from swarmpc.framework.workspace import KEYS as WORKSPACE_KEYS
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = [
     "FIGURES",
@@ -83,7 +78,11 @@ FORMED_THRESHOLD = 1.0
 #: height (m) above the highest trajectory point where tall obstacles are clipped (Fig. 11)
 CLIP_MARGIN = 20.0
 FORMATS = ("png", "svg", "pdf")
-_MPC_DEFAULTS = {"horizon_long": 6, "horizon_short": 4, "protection_radius": 2.0}
+_MPC_DEFAULTS = {
+    f.name: f.default
+    for f in dataclasses.fields(MPCSettings)
+    if f.name in ("horizon_long", "horizon_short", "protection_radius")
+}
 #: the bounds of :attr:`ScenarioInfo.workspace` without a ``[workspace]`` section
 WORKSPACE_UNBOUNDED = (-math.inf, math.inf, -math.inf, math.inf, -math.inf, math.inf)
 #: how the workspace bounds are drawn (ground and ceiling lines, horizontal box)
@@ -206,26 +205,6 @@ class Result:
         return ""
 
 
-def _missing(path: Path) -> ConfigurationError:
-    return ConfigurationError("missing result file", source=str(path))
-
-
-def _read_csv(path: Path, required: Sequence[str]) -> dict[str, list[str]]:
-    """Columns of a CSV file as lists of strings; every ``required`` column must be present."""
-    if not path.is_file():
-        raise _missing(path)
-    with path.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        raise ConfigurationError("empty file (no header)", source=str(path))
-    header = [h.strip() for h in rows[0]]
-    absent = [c for c in required if c not in header]
-    if absent:
-        raise ConfigurationError(f"missing columns {', '.join(absent)}", source=str(path))
-    body = [r for r in rows[1:] if r]
-    return {c: [r[i].strip() if i < len(r) else "" for r in body] for i, c in enumerate(header)}
-
-
 def _as_array(name: str, cells: Sequence[str], path: Path) -> np.ndarray:
     if name in _TEXT_COLUMNS:
         return np.array(cells, dtype=str)
@@ -334,13 +313,8 @@ def _with_kinematics(track: Track, model: Any) -> Track:
 
 
 def _scenario_info(path: Path) -> ScenarioInfo:
-    """Parse ``scenario.toml`` with tomllib (no validation beyond what drawing needs)."""
-    if not path.is_file():
-        raise _missing(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"invalid TOML: {exc}", source=str(path)) from exc
+    """What drawing needs of ``scenario.toml`` (no validation beyond that)."""
+    raw = read_scenario_table(path.parent)
     model = _model(raw.get("model", {}), path)
     mpc = {**_MPC_DEFAULTS, **raw.get("mpc", {})}
     scen = raw.get("scenario", {})
@@ -401,17 +375,16 @@ def load_result(directory: str | Path) -> Result:
     traj_path = directory / "trajectory.csv"
     model = scenario.model
     required = (*COMMON_COLUMNS, *model.state_names, *model.control_names)
-    uavs = _tracks(traj_path, _read_csv(traj_path, tuple(dict.fromkeys(required))), "uav")
+    uavs = _tracks(traj_path, read_columns(traj_path, tuple(dict.fromkeys(required))), "uav")
     uavs = {n: _with_kinematics(tr, model) for n, tr in uavs.items()}
     if not uavs:
         raise ConfigurationError("no rows", source=str(traj_path))
     lead_path = directory / "leader.csv"
-    leader = _tracks(lead_path, _read_csv(lead_path, LEADER_COLUMNS), None)
+    leader = _tracks(lead_path, read_columns(lead_path, LEADER_COLUMNS), None)
     if not leader:
         raise ConfigurationError("no rows", source=str(lead_path))
     order = [n for n in scenario.uav_names if n in uavs] + [n for n in uavs]
-    summary_path = directory / "summary.json"
-    summary = json.loads(summary_path.read_text(encoding="utf-8")) if summary_path.is_file() else {}
+    summary = read_summary(directory) or {}
     return Result(
         directory=directory,
         scenario=scenario,

@@ -1,5 +1,12 @@
 """Result directory of a run: trajectory.csv, leader.csv, summary.json, scenario.toml.
 
+This module owns the directory: :func:`write_results` writes it (columns from the model's
+state and control names, :mod:`swarmpc.framework.columns`), and the readers below are what
+the figures, ``swarmpc verify``, the animation and the validation read it with
+(:func:`result_directory`, :func:`read_table`, :func:`read_columns`, :func:`read_summary`,
+:func:`read_scenario`, :func:`read_scenario_table`). Drawing the figures is the caller's
+next step (``swarmpc run``: write, then :func:`swarmpc.framework.figures.draw_figures`).
+
 Every file is written atomically (temporary file, then ``os.replace``), so an interrupted run
 leaves either the previous or the complete new file, never half of one.
 """
@@ -12,6 +19,8 @@ import json
 import math
 import os
 import platform
+import sys
+from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -24,10 +33,18 @@ from swarmpc.framework.columns import (  # noqa: F401  (TRAJECTORY_COLUMNS: publ
     state_column_order,
     trajectory_columns,
 )
-from swarmpc.framework.figures import draw_figures
+from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.metrics import run_metrics
-from swarmpc.framework.scenario import dump_scenario
+from swarmpc.framework.scenario import Scenario, dump_scenario, load_scenario
 from swarmpc.framework.simulator import RunResult
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+#: the files of a result directory, in the order :func:`write_results` writes them
+RESULT_FILES = ("scenario.toml", "trajectory.csv", "leader.csv", "summary.json")
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:
@@ -124,13 +141,15 @@ def json_ready(obj: Any) -> Any:
     return obj
 
 
-def write_results(run: RunResult, directory: str | os.PathLike, figures: bool = True) -> Path:
+def write_results(run: RunResult, directory: str | os.PathLike) -> Path:
     """Write the result directory of ``run`` and return its path.
 
     ``summary.json`` holds the run's identification (scenario, solver, seed, n_uav, steps,
     interrupted), :func:`swarmpc.framework.metrics.run_metrics` (the safety figures and the
     ``certificate`` that ``swarmpc verify`` recomputes from the directory, then formation,
     horizon, solve-time, status and fallback figures), the wall times (s) and the versions.
+    The figures are drawn from the written directory by the caller
+    (:func:`swarmpc.framework.figures.draw_figures`).
     """
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
@@ -150,6 +169,116 @@ def write_results(run: RunResult, directory: str | os.PathLike, figures: bool = 
         "versions": versions(),
     }
     atomic_write(out / "summary.json", json.dumps(json_ready(summary), indent=2) + "\n")
-    if figures:
-        draw_figures(out)
     return out
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def result_directory(
+    directory: str | os.PathLike, required: Sequence[str] = ("scenario.toml", "trajectory.csv")
+) -> Path:
+    """``directory`` as a Path once it is a directory holding every ``required`` file.
+
+    Raises
+    ------
+    ConfigurationError
+        No such directory, not a directory, or a required file missing (the message names
+        the directory and the file).
+    """
+    d = Path(directory)
+    if not d.exists():
+        raise ConfigurationError("no such directory", source=str(d))
+    if not d.is_dir():
+        raise ConfigurationError("not a directory", source=str(d))
+    for name in required:
+        if not (d / name).is_file():
+            raise ConfigurationError(
+                f"not a result directory (no {name}; write one with swarmpc run)", source=str(d)
+            )
+    return d
+
+
+def read_table(
+    path: str | os.PathLike, required: Sequence[str] = ()
+) -> tuple[list[str], list[tuple[int, list[str]]]]:
+    """The header and the non-blank rows of a CSV file of a result directory.
+
+    Returns
+    -------
+    header : list of str
+        The column names (stripped).
+    rows : list of (int, list of str)
+        Per non-blank row its file line (for error messages) and its stripped cells.
+
+    Raises
+    ------
+    ConfigurationError
+        A missing file, an empty file, or a ``required`` column that is absent (the message
+        names the file and the columns).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigurationError("missing result file", source=str(path))
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = [h.strip() for h in next(reader, [])]
+        if not header:
+            raise ConfigurationError("empty file (no header)", source=str(path))
+        absent = [c for c in required if c not in header]
+        if absent:
+            raise ConfigurationError(f"missing column(s) {', '.join(absent)}", source=str(path))
+        rows = [(reader.line_num, [c.strip() for c in r]) for r in reader if r]
+    return header, rows
+
+
+def read_columns(path: str | os.PathLike, required: Sequence[str] = ()) -> dict[str, list[str]]:
+    """The columns of a CSV file as lists of cells (``""`` where a row is short); see
+    :func:`read_table` for the checks."""
+    header, rows = read_table(path, required)
+    return {c: [r[i] if i < len(r) else "" for _, r in rows] for i, c in enumerate(header)}
+
+
+def read_summary(directory: str | os.PathLike) -> dict[str, Any] | None:
+    """``summary.json`` of a result directory as a dict; None when the file is absent.
+
+    Raises
+    ------
+    ConfigurationError
+        The file cannot be read, is not JSON, or is not a JSON object.
+    """
+    path = Path(directory) / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ConfigurationError(f"unreadable: {exc}", source=str(path)) from None
+    if not isinstance(doc, dict):
+        raise ConfigurationError("not a JSON object", source=str(path))
+    return doc
+
+
+def read_scenario(directory: str | os.PathLike) -> Scenario:
+    """The resolved ``scenario.toml`` of a result directory, validated and built
+    (:func:`swarmpc.framework.scenario.load_scenario`: the same model, obstacles and
+    settings as the run)."""
+    return load_scenario(Path(directory) / "scenario.toml")
+
+
+def read_scenario_table(directory: str | os.PathLike) -> dict[str, Any]:
+    """The raw TOML table of ``scenario.toml`` (not validated: what a reader that must draw
+    any finished run, e.g. one of a plugin obstacle that is not installed, takes from it).
+
+    Raises
+    ------
+    ConfigurationError
+        A missing file or invalid TOML.
+    """
+    path = Path(directory) / "scenario.toml"
+    if not path.is_file():
+        raise ConfigurationError("missing result file", source=str(path))
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"invalid TOML: {exc}", source=str(path)) from exc

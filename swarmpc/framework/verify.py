@@ -118,7 +118,6 @@ check is run on both; a check fails if it fails on either (``where.states`` name
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -132,8 +131,14 @@ import numpy as np
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.lazy import require
 from swarmpc.framework.metrics import intrusion_growth, table5_violations
-from swarmpc.framework.results import atomic_write, json_ready
-from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.results import (
+    atomic_write,
+    json_ready,
+    read_scenario,
+    read_summary,
+    read_table,
+    result_directory,
+)
 from swarmpc.framework.workspace import KEYS, UNBOUNDED
 from swarmpc.obstacles.fcl_geometry import collision_objects, fcl_signed_distance
 from swarmpc.obstacles.hemisphere import Hemisphere
@@ -348,18 +353,10 @@ def _cell_number(text: str, column: str, row: int, path: Path) -> float:
 
 
 def _csv_rows(path: Path, required: Sequence[str]) -> tuple[dict[str, int], list[tuple[int, list]]]:
-    """Header index of the ``required`` columns and the non-blank rows with their line."""
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        header = [h.strip() for h in next(reader, [])]
-        if not header:
-            raise ConfigurationError("empty file (no header)", source=str(path))
-        absent = [c for c in required if c not in header]
-        if absent:
-            raise ConfigurationError(f"missing column(s) {', '.join(absent)}", source=str(path))
-        index = {c: header.index(c) for c in required}
-        rows = [(reader.line_num, [c.strip() for c in r]) for r in reader if r]
-    return index, rows
+    """Header index of the ``required`` columns and the non-blank rows with their line
+    (:func:`~swarmpc.framework.results.read_table`)."""
+    header, rows = read_table(path, required)
+    return {c: header.index(c) for c in required}, rows
 
 
 _Entries = dict[tuple[int, int], tuple[int, list[float], list[float] | None]]
@@ -445,20 +442,6 @@ def read_trajectory(path: str | os.PathLike[str], scenario: Any) -> RecordedFlig
                 )
             U[k, i] = u
     return RecordedFlight(times=dt * np.arange(K + 1), states=X, controls=U)
-
-
-def _result_files(directory: Path) -> tuple[Path, Path]:
-    if not directory.exists():
-        raise ConfigurationError("no such directory", source=str(directory))
-    if not directory.is_dir():
-        raise ConfigurationError("not a directory", source=str(directory))
-    for name in ("scenario.toml", "trajectory.csv"):
-        if not (directory / name).is_file():
-            raise ConfigurationError(
-                f"not a result directory (no {name}; write one with swarmpc run)",
-                source=str(directory),
-            )
-    return directory / "scenario.toml", directory / "trajectory.csv"
 
 
 # --------------------------------------------------------------------------- re-simulation
@@ -1220,15 +1203,13 @@ def _summary_agreement(
     the recorded flight; ``certificate.certified`` and ``certificate.failed_checks`` from
     ``checks`` (the flight checks, both flights when the re-simulation fails).
     """
-    path = directory / "summary.json"
-    if not path.is_file():
-        return {}
     try:
-        summary = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {"summary.json": {"summary": "unreadable", "verified": "a JSON object"}}
-    if not isinstance(summary, dict):
-        return {"summary.json": {"summary": "not a JSON object", "verified": "a JSON object"}}
+        summary = read_summary(directory)
+    except ConfigurationError as exc:
+        what = "not a JSON object" if "not a JSON object" in str(exc) else "unreadable"
+        return {"summary.json": {"summary": what, "verified": "a JSON object"}}
+    if summary is None:
+        return {}
     figures = json_ready(summary_figures(recorded))
     figures["table5_violations"] = figures["table5_violations"]["total"]
     verdict = certificate_summary(checks)
@@ -1287,10 +1268,9 @@ def verify_result(directory: str | os.PathLike[str]) -> Certificate:
         Missing directory, not a result directory, invalid ``scenario.toml``, or a malformed
         ``trajectory.csv`` (the message names the file, row and column).
     """
-    directory = Path(directory)
-    scenario_path, trajectory_path = _result_files(directory)
-    sc = load_scenario(scenario_path)
-    rec = read_trajectory(trajectory_path, sc)
+    directory = result_directory(directory)
+    sc = read_scenario(directory)
+    rec = read_trajectory(directory / "trajectory.csv", sc)
     checks, recorded = flight_checks(sc, rec.times, rec.states, rec.controls)
     agreement = _summary_agreement(directory, recorded, checks)
     checks.append(check_summary_agreement(agreement))

@@ -20,7 +20,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework.results import write_results
+from swarmpc.framework.figures import draw_figures
+from swarmpc.framework.results import read_summary, write_results
 from swarmpc.framework.simulator import simulate
 from swarmpc.validation.campaign import positive_int, report_dir, validate
 from swarmpc.validation.report import FIG22_SOLVERS
@@ -300,8 +301,9 @@ def reproduce(
     t0 = time.perf_counter()
     say(f"flying {scenario.name} with apcmpio, seed 0")
     run = simulate(scenario, solver_name="apcmpio", seed=0)
-    run_dir = write_results(run, out / "run", figures=True)
-    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    run_dir = write_results(run, out / "run")
+    draw_figures(run_dir)
+    summary = read_summary(run_dir)
     say("comparing the solvers (closed loops and same instances)")
     doc = validate(
         scenario,

@@ -48,7 +48,7 @@ from swarmpc.framework.errors import ConfigurationError, PluginError
 from swarmpc.framework.faults import FaultSettings
 from swarmpc.framework.generator import MAX_OBSTACLES, GeneratorParams, generate_scenario
 from swarmpc.framework.metrics import run_metrics
-from swarmpc.framework.results import atomic_write, json_ready, write_results
+from swarmpc.framework.results import atomic_write, json_ready, read_summary, write_results
 from swarmpc.framework.scenario import load_scenario, scenario_from_table
 from swarmpc.framework.simulator import simulate
 from swarmpc.framework.verify import verify_result, write_certificate
@@ -702,10 +702,10 @@ def safety_task(case: SafetyCase | CourseFile, seed: int, solver: str, out: str)
     }
     try:
         run = simulate(case.scenario(seed), solver_name=solver)
-        write_results(run, directory, figures=False)
+        write_results(run, directory)
         cert = verify_result(directory)
         write_certificate(cert, directory / "certificate.json")
-        summary = json.loads((directory / "summary.json").read_text(encoding="utf-8"))
+        summary = read_summary(directory) or {}
     except Exception as exc:  # recorded in the report; the other runs go on
         message = " ".join(f"{type(exc).__name__}: {exc}".split())
         row.update({c: "" for c in SAFETY_COLUMNS if c not in row})
