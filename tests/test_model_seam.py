@@ -155,3 +155,25 @@ def test_a_point_mass_flies_the_thin_wall_window_and_is_certified(tmp_path):
     assert np.allclose(tr["lambda"], tr["vz"])
     assert res.scenario.limits.v_max == 15.0 and math.isnan(res.scenario.limits.dv_max)
     assert (out / "figures" / "states.png").is_file()
+
+
+def test_the_rate_figures_draw_the_models_declared_rate_limits():
+    """The figures' bounds come from the model's hooks: Table 5's rates for eq. 3, nothing
+    (NaN) for a model that declares none; the contract rejects a malformed declaration."""
+    from swarmpc.framework.contracts import ContractError, check_model
+    from swarmpc.framework.figures import _limits
+
+    paper = _limits(SemiDecoupledModel())
+    assert (paper.dv_max, paper.dlambda_max) == (4.0, 4.0)  # Table 5
+    assert paper.dpsi_max == pytest.approx(math.radians(10.0))
+    di = _limits(DoubleIntegratorModel())
+    assert all(math.isnan(r) for r in (di.dv_max, di.dpsi_max, di.dlambda_max))
+
+    class BadRates(DoubleIntegratorModel):
+        name = "bad_rates"
+
+        def rate_limits(self):
+            return (1.0, -2.0)
+
+    with pytest.raises(ContractError, match="rate_limits"):
+        check_model(BadRates(), fly=True)

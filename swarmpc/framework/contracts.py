@@ -395,8 +395,8 @@ def _check_model_flight(c: _Collector, model: MotionModel, x: np.ndarray) -> Non
     """The seam's hooks and one closed-loop MPC step with the model.
 
     ``kinematics``, ``kinematic_state`` (consistent with each other),
-    ``state_from_kinematics`` (inverts ``kinematic_state``), ``max_speed`` and
-    ``brake_control`` at ``example_state()``; then one step of
+    ``state_from_kinematics`` (inverts ``kinematic_state``), ``max_speed``, ``rate_limits``
+    and ``brake_control`` at ``example_state()``; then one step of
     :class:`~swarmpc.framework.uav_controller.UAVController` (APCMPIO, the paper's settings)
     with a sphere 40 m ahead and a higher-priority neighbour 10 m to the side: the applied
     control must be finite and inside the admissible box, and the model's step under it
@@ -448,6 +448,14 @@ def _check_model_flight(c: _Collector, model: MotionModel, x: np.ndarray) -> Non
             not vmax < float(np.linalg.norm(vel)) - 1e-9,
             f"max_speed() = {vmax!r} is below the speed of example_state() "
             f"({float(np.linalg.norm(vel)):.6g} m/s)",
+        )
+    rates = c.run("rate_limits()", model.rate_limits)
+    if rates is not None:
+        c.check(
+            isinstance(rates, tuple | list)
+            and len(rates) == 3
+            and all(r is None or (isinstance(r, int | float) and r > 0) for r in rates),
+            f"rate_limits() must return 3 entries, each None or a positive number, got {rates!r}",
         )
     lo, hi = model.admissible_box(x, dt)
     ub = c.run("brake_control(x, lo, hi, dt)", lambda: model.brake_control(x, lo, hi, dt))

@@ -295,8 +295,8 @@ def _limits(model: Any) -> Limits:
     rate limits; for another model its speed bounds only (rates NaN)."""
     nan = math.nan
     (v_lo, v_hi), (l_lo, l_hi) = (b or (nan, nan) for b in model.speed_bounds())
-    rates = [getattr(model, f, nan) for f in ("dv_max", "dpsi_max", "dlambda_max")]
-    return Limits(v_lo, v_hi, l_lo, l_hi, *(float(r) for r in rates))
+    rates = (nan if r is None else float(r) for r in model.rate_limits())
+    return Limits(v_lo, v_hi, l_lo, l_hi, *rates)
 
 
 def _with_kinematics(track: Track, model: Any) -> Track:

@@ -184,6 +184,12 @@ class MotionModel(abc.ABC):
         ``v_mps`` / ``lambda_mps`` are checked against them. Default: ``(None, None)``."""
         return None, None
 
+    def rate_limits(self) -> tuple[float | None, float | None, float | None]:
+        """Bounds on the rates of the horizontal speed (m/s^2), the heading (rad/s) and the
+        vertical speed (m/s^2) of :meth:`kinematic_state`, each None when the model has no
+        such limit; drawn by the rate figures. Default: ``(None, None, None)``."""
+        return None, None, None
+
     def max_speed(self) -> float:
         """Upper bound (m/s) of the speed ``|velocity|`` over every admissible state.
 

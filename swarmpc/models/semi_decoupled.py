@@ -406,6 +406,10 @@ class SemiDecoupledModel(MotionModel):
         speed ranges (m/s)."""
         return (self.v_min, self.v_max), (self.lambda_min, self.lambda_max)
 
+    def rate_limits(self) -> tuple[float, float, float]:
+        """Table 5's rate limits ``(dv_max, dpsi_max, dlambda_max)`` (m/s^2, rad/s, m/s^2)."""
+        return self.dv_max, self.dpsi_max, self.dlambda_max
+
     def max_speed(self) -> float:
         """``hypot(v_max, max |lambda|)`` (m/s, Table 5: 15.8): eq. 3 moves the position by
         ``tau (v sin psi, v cos psi, lambda)`` per sample."""
