@@ -66,29 +66,11 @@ SENSITIVITY: dict[str, tuple[list[str], tuple[str, ...] | None]] = {
 
 
 def fly(variant: str, overrides: list[str], solver: str, seed: int) -> dict[str, Any]:
-    """One paper mission with ``overrides``, driven by ``solver`` with ``seed``."""
-    from swarmpc.framework.metrics import run_metrics
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.framework.simulator import simulate
-    from swarmpc.validation.closed_loop import summarise_run
+    """One paper mission with ``overrides``, driven by ``solver`` with ``seed``
+    (``semi_decoupled.judged_flight``, run from this directory)."""
+    from semi_decoupled import judged_flight
 
-    # the solver options of the overrides apply to the scenario's solver: name it first
-    sc = load_scenario(None, [f"solver.name={solver}", *overrides])
-    t0 = time.perf_counter()
-    run = simulate(sc, seed=seed)
-    wall = time.perf_counter() - t0
-    m = run_metrics(run)
-    formed = {p["shape"]: p["formed_at"] for p in m["formed"]}
-    return {
-        "variant": variant,
-        "solver": solver,
-        "seed": seed,
-        "total_objective": summarise_run(run).metrics["total_objective"],
-        "hexagon_s": formed.get("hexagon"),
-        "triangle_s": formed.get("triangle"),
-        "certified": bool(m["certificate"]["certified"]),
-        "wall_s": wall,
-    }
+    return {"variant": variant, **judged_flight(overrides, solver, seed)}
 
 
 def _fly(task: tuple[str, list[str], str, int]) -> dict[str, Any]:

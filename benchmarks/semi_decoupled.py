@@ -23,21 +23,25 @@ from typing import Any
 import numpy as np
 
 
-def fly(order: str, seed: int) -> dict[str, Any]:
-    """One paper mission with ``mpc.semi_order = order`` and ``seed``."""
+def judged_flight(overrides: list[str], solver: str, seed: int) -> dict[str, Any]:
+    """The paper mission with the scenario ``overrides``, flown by ``solver`` with ``seed``,
+    judged as ``swarmpc reproduce`` judges it (also used by ``fig22_study.py``).
+
+    The overrides' ``solver.options.*`` apply to the scenario's solver, which is ``solver``.
+    """
     from swarmpc.framework.metrics import run_metrics
     from swarmpc.framework.scenario import load_scenario
     from swarmpc.framework.simulator import simulate
     from swarmpc.validation.closed_loop import summarise_run
 
-    sc = load_scenario(None, [f"mpc.semi_order={order}"])
+    sc = load_scenario(None, [f"solver.name={solver}", *overrides])
     t0 = time.perf_counter()
-    run = simulate(sc, solver_name="apcmpio", seed=seed)
+    run = simulate(sc, seed=seed)
     wall = time.perf_counter() - t0
     m = run_metrics(run)
     formed = {p["shape"]: p["formed_at"] for p in m["formed"]}
     return {
-        "order": order,
+        "solver": solver,
         "seed": seed,
         "hexagon_s": formed.get("hexagon"),
         "triangle_s": formed.get("triangle"),
@@ -49,6 +53,11 @@ def fly(order: str, seed: int) -> dict[str, Any]:
         "solve_time_median_ms": 1e3 * m["solve_time_median_s"],
         "wall_s": wall,
     }
+
+
+def fly(order: str, seed: int) -> dict[str, Any]:
+    """One paper mission with ``mpc.semi_order = order`` and ``seed`` (APCMPIO)."""
+    return {"order": order, **judged_flight([f"mpc.semi_order={order}"], "apcmpio", seed)}
 
 
 def _fly(args: tuple[str, int]) -> dict[str, Any]:
