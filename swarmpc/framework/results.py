@@ -19,7 +19,6 @@ import json
 import math
 import os
 import platform
-import sys
 from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
@@ -35,16 +34,8 @@ from swarmpc.framework.columns import (  # noqa: F401  (TRAJECTORY_COLUMNS: publ
 )
 from swarmpc.framework.errors import ConfigurationError
 from swarmpc.framework.metrics import run_metrics
-from swarmpc.framework.scenario import Scenario, dump_scenario, load_scenario
+from swarmpc.framework.scenario import Scenario, dump_scenario, load_scenario, toml_table
 from swarmpc.framework.simulator import RunResult
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-#: the files of a result directory, in the order :func:`write_results` writes them
-RESULT_FILES = ("scenario.toml", "trajectory.csv", "leader.csv", "summary.json")
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:
@@ -278,7 +269,4 @@ def read_scenario_table(directory: str | os.PathLike) -> dict[str, Any]:
     path = Path(directory) / "scenario.toml"
     if not path.is_file():
         raise ConfigurationError("missing result file", source=str(path))
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"invalid TOML: {exc}", source=str(path)) from exc
+    return toml_table(path.read_text(encoding="utf-8"), str(path))

@@ -86,6 +86,7 @@ __all__ = [
     "shipped_scenario_text",
     "shipped_scenarios",
     "summary",
+    "toml_table",
 ]
 
 #: the shipped scenario loaded when no source is given
@@ -1026,15 +1027,20 @@ def parse_scenario(text: str, source: str | None = None, overrides: Sequence[str
     return _parse_text(text, source, source, overrides)
 
 
+def toml_table(text: str, source: str | None = None) -> dict[str, Any]:
+    """The TOML document ``text`` as a table; ConfigurationError ``invalid TOML: ...`` naming
+    ``source`` (a file) when it does not parse."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = " ".join(str(exc).splitlines())
+        raise ConfigurationError(f"invalid TOML: {msg}", None, source) from None
+
+
 def _parse_text(
     text: str, display: str | None, source: str | None, overrides: Sequence[str]
 ) -> Scenario:
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        msg = " ".join(str(exc).splitlines())
-        raise ConfigurationError(f"invalid TOML: {msg}", None, display) from None
-    scenario = scenario_from_table(raw, display, overrides)
+    scenario = scenario_from_table(toml_table(text, display), display, overrides)
     return dataclasses.replace(scenario, source=source)
 
 

@@ -1206,8 +1206,7 @@ def _summary_agreement(
     try:
         summary = read_summary(directory)
     except ConfigurationError as exc:
-        what = "not a JSON object" if "not a JSON object" in str(exc) else "unreadable"
-        return {"summary.json": {"summary": what, "verified": "a JSON object"}}
+        return {"summary.json": {"summary": exc.reason, "verified": "a JSON object"}}
     if summary is None:
         return {}
     figures = json_ready(summary_figures(recorded))
