@@ -382,6 +382,26 @@ def test_paths_crossing_between_samples_fail_the_continuous_separation(tmp_path)
     assert cont.detail["fcl_ccd_contacts"] == 1 and cont.detail["fcl_agrees"]
 
 
+def test_a_near_miss_between_samples_fails_at_two_protection_radii(tmp_path):
+    # the crossing of above with B 3 m higher: 6.06 m apart at both samples, 3 m at the
+    # crossing, between R^p and 2 R^p: the planner's separation row (>= 2 R^p along the
+    # step) would not have allowed it, so verify does not certify it
+    toml = CROSSING.replace(
+        "x_m = -3.75\ny_m = 0.0\nz_m = 10.0", "x_m = -3.75\ny_m = 0.0\nz_m = 13.0"
+    )
+    d = straight_flight_dir(tmp_path / "near", toml)
+    cert = verify_result(d)
+    sampled = cert.check("separation_sampled")
+    assert sampled.passed and sampled.worst == pytest.approx(math.sqrt(2 * 3.75**2 + 9.0))
+    cont = cert.check("separation_continuous")
+    assert cont.worst == pytest.approx(3.0, abs=1e-9)
+    assert not cont.passed and not cert.passed
+    assert cont.detail["required_m"] == 4.0 and cont.detail["steps_below"] == 1
+    assert cont.detail["fcl_ccd_contacts"] == 1 and cont.detail["fcl_agrees"]
+    summary = json.loads((d / "summary.json").read_text())
+    assert summary["separation_violations_along_steps"] == 1
+
+
 # --------------------------------------------------------------------------- command line
 
 

@@ -49,12 +49,14 @@ Checks
     ``-CLEARANCE_TOL`` (the flight could not be proved clear).
 ``separation_continuous``
     Closed-form minimum distance between two UAVs moving linearly over the step; it must stay
-    at least R^p (no UAV enters another's protection sphere, the analogue of entering an
-    obstacle; the paper's 2 R^p is a constraint at the samples only and the chord between two
-    samples at exactly 2 R^p dips below it: 3.71 m in the 20 s paper run).
-    ``fcl.continuousCollide`` of a sphere of radius R^p around one UAV and a point at the other,
-    both translating, is run as a cross-check on the steps whose closed-form minimum is below
-    2 R^p and reported (``fcl_agrees``).
+    at least 2 R^p (the two protection spheres never overlap), with the tolerance rule of
+    ``separation_sampled`` at the step's end. This is the definition of the planner's
+    separation rows (:func:`swarmpc.framework.kernel.segment_separation` >= 2 R^p along
+    every step), so a flight the planner kept apart is certified by the same number.
+    ``fcl.continuousCollide`` of a sphere of radius 2 R^p around one UAV and a point at the
+    other, both translating, is run as a cross-check on the steps whose closed-form minimum
+    is below 2 R^p and reported (``fcl_agrees``: FCL finds a contact on every step that is
+    below 2 R^p beyond the tolerance).
 ``workspace``
     The bounds of ``[workspace]`` (:class:`swarmpc.framework.workspace.Workspace`): the ground
     ``z_min``, the ceiling ``z_max`` and the horizontal box, each side a plane. The margin of a
@@ -908,13 +910,13 @@ def closest_approach(r0: np.ndarray, r1: np.ndarray) -> tuple[np.ndarray, np.nda
     return np.linalg.norm(r0 + s[..., None] * d, axis=-1), s
 
 
-def _pair_ccd_contacts(fcl: Any, fl: _Flight, radius: float, steps: np.ndarray) -> int:
-    """Steps (k, pair) of ``steps`` where ``fcl.continuousCollide`` finds UAV b inside the
-    sphere of ``radius`` around UAV a, both translating."""
+def _pair_ccd_contacts(fcl: Any, fl: _Flight, radius: float, steps: np.ndarray) -> np.ndarray:
+    """Per step (k, pair) of ``steps``: whether ``fcl.continuousCollide`` finds UAV b inside
+    the sphere of ``radius`` around UAV a, both translating (bool, (len(steps),))."""
     a, b = _pairs(fl.pos.shape[1])
     req = fcl.ContinuousCollisionRequest()
-    hits = 0
-    for k, p in steps:
+    hits = np.zeros(len(steps), dtype=bool)
+    for q, (k, p) in enumerate(steps):
         i, j = a[p], b[p]
         ball = fcl.CollisionObject(fcl.Sphere(radius), fcl.Transform(fl.pos[k, i]))
         point = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform(fl.pos[k, j]))
@@ -927,13 +929,14 @@ def _pair_ccd_contacts(fcl: Any, fl: _Flight, radius: float, steps: np.ndarray) 
             req,
             res,
         )
-        hits += int(res.is_collide)
+        hits[q] = bool(res.is_collide)
     return hits
 
 
 def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
-    """Closed-form minimum distance of every pair along every step (>= R^p)."""
+    """Closed-form minimum distance of every pair along every step (>= 2 R^p)."""
     rp = float(scenario.mpc.protection_radius)
+    need = 2.0 * rp
     a, b = _pairs(fl.pos.shape[1])
     if not len(a) or fl.pos.shape[0] < 2:
         return Check("separation_continuous", True, "nothing to check", None, {}, {})
@@ -947,18 +950,26 @@ def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
         "other": fl.names[b[p]],
         "states": fl.label,
     }
-    n_bad = int(np.sum(dmin < rp - CLEARANCE_TOL))
-    near = np.argwhere(dmin < 2 * rp)  # broad phase: a contact needs dmin < R^p
-    ccd = _pair_ccd_contacts(require("fcl"), fl, rp, near)
-    summary = f"min {worst:.3f} m (R^p = {rp:g} m){_at(where)}; {n_bad} below R^p (FCL CCD: {ccd})"
+    # step k -> k + 1 with the tolerance of its end sample (the rule of separation_sampled)
+    tol = _contract_tolerance(scenario, fl.pos.shape[0])[1:, None]
+    bad = dmin < need - tol
+    n_bad = int(np.sum(bad))
+    near = np.argwhere(dmin < need)  # broad phase: a contact needs dmin < 2 R^p
+    hit = _pair_ccd_contacts(require("fcl"), fl, need, near)
+    ccd = int(np.sum(hit))
+    must = bad[near[:, 0], near[:, 1]] if len(near) else np.zeros(0, dtype=bool)
+    summary = (
+        f"min {worst:.3f} m (2 R^p = {need:g} m){_at(where)}; {n_bad} below 2 R^p "
+        f"(FCL CCD: {ccd})"
+    )
     detail = {
         "unit": "m",
-        "required_m": rp,
+        "required_m": need,
         "steps_below": n_bad,
+        "tolerance_m": _contract_tolerance_detail(scenario),
         "fcl_ccd_steps": len(near),
         "fcl_ccd_contacts": ccd,
-        "fcl_agrees": ccd == int(np.sum(dmin < rp)),
-        "below_2rp_between_samples": int(np.sum(dmin < 2 * rp - CLEARANCE_TOL)),
+        "fcl_agrees": bool(np.all(hit[must])),
     }
     return Check("separation_continuous", n_bad == 0, summary, worst, where, detail)
 
@@ -1126,7 +1137,7 @@ def summary_figures(checks: Mapping[str, Check]) -> dict[str, Any]:
             Smallest UAV-UAV distance at the samples (m) and samples closer than 2 R^p
             (``separation_sampled``; None and 0 for one UAV).
         ``min_separation_along_steps_m``, ``separation_violations_along_steps``
-            Smallest distance along the steps (m) and steps closer than R^p
+            Smallest distance along the steps (m) and steps closer than 2 R^p
             (``separation_continuous``).
         ``workspace_min_margin_m``, ``workspace_violations``, ``workspace_zone_intrusions``
             Smallest margin to a workspace bound (m; None when unbounded), samples outside
