@@ -959,8 +959,7 @@ def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
     ccd = int(np.sum(hit))
     must = bad[near[:, 0], near[:, 1]] if len(near) else np.zeros(0, dtype=bool)
     summary = (
-        f"min {worst:.3f} m (2 R^p = {need:g} m){_at(where)}; {n_bad} below 2 R^p "
-        f"(FCL CCD: {ccd})"
+        f"min {worst:.3f} m (2 R^p = {need:g} m){_at(where)}; {n_bad} below 2 R^p (FCL CCD: {ccd})"
     )
     detail = {
         "unit": "m",
