@@ -958,8 +958,10 @@ def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
     hit = _pair_ccd_contacts(require("fcl"), fl, need, near)
     ccd = int(np.sum(hit))
     must = bad[near[:, 0], near[:, 1]] if len(near) else np.zeros(0, dtype=bool)
+    touches = int(np.sum(hit & ~must))  # FCL contacts within the tolerance
     summary = (
-        f"min {worst:.3f} m (2 R^p = {need:g} m){_at(where)}; {n_bad} below 2 R^p (FCL CCD: {ccd})"
+        f"min {worst:.3f} m (2 R^p = {need:g} m){_at(where)}; {n_bad} below 2 R^p "
+        f"(FCL CCD: {ccd - touches} contacts, {touches} touches within the tolerance)"
     )
     detail = {
         "unit": "m",
@@ -968,6 +970,7 @@ def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
         "tolerance_m": _contract_tolerance_detail(scenario),
         "fcl_ccd_steps": len(near),
         "fcl_ccd_contacts": ccd,
+        "fcl_ccd_touches": touches,
         "fcl_agrees": bool(np.all(hit[must])),
     }
     return Check("separation_continuous", n_bad == 0, summary, worst, where, detail)
