@@ -8,8 +8,15 @@ import numpy as np
 import pytest
 
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.faults import Channel, FaultSettings, MarginRule, held_margin
+from swarmpc.framework.faults import (
+    Channel,
+    FaultSettings,
+    MarginRule,
+    closing_pair,
+    held_margin,
+)
 from swarmpc.framework.metrics import run_metrics, table5_violations
+from swarmpc.framework.priority import hold_order
 from swarmpc.framework.scenario import load_scenario, scenario_from_dict, scenario_to_dict
 from swarmpc.framework.simulator import simulate
 
@@ -33,6 +40,8 @@ def _run(overrides, hook=None):
         ("faults.stale_margin_cap_m=-1", "faults.stale_margin_cap_m: must be a number >= 0"),
         ("faults.noise_bound_sigmas=0", "faults.noise_bound_sigmas: must be a finite number > 0"),
         ("faults.margin_growth=grow", 'faults.margin_growth: must be "held" or "free"'),
+        ("faults.priority_hold_m=-1", "faults.priority_hold_m: must be a finite number >= 0"),
+        ("faults.launch_exchange=1", "faults.launch_exchange: must be true or false, got 1"),
     ],
 )
 def test_bad_fault_settings_name_the_key(override, message):
@@ -80,10 +89,27 @@ def test_channel_delays_losses_and_extrapolation():
 
 def test_all_plans_lost_means_no_neighbour_in_any_problem():
     sizes = []
-    run = _run(["faults.packet_loss=1.0"], hook=lambda p, m: sizes.append(len(p.nbp)))
+    ov = ["faults.packet_loss=1.0", "faults.launch_exchange=false"]
+    run = _run(ov, hook=lambda p, m: sizes.append(len(p.nbp)))
     assert sizes and max(sizes) == 0
     assert run.comm["lost"] == run.comm["sent"] > 0
     assert np.all(np.isfinite(run.controls))
+
+
+def test_the_launch_exchange_gives_every_uav_the_first_plans():
+    seen = []
+    run = _run(["faults.packet_loss=1.0"], hook=lambda p, m: seen.append((m["k"], len(p.nbp))))
+    # every in-flight message is lost, but the plans of k = 0 were exchanged before the
+    # launch: the UAVs keep one another's first plans, aged, for the whole (4 s) run
+    assert run.comm["lost"] == run.comm["sent"] > 0  # the exchange is not a broadcast
+    assert all(n > 0 for k, n in seen if k >= 1)
+    ch = Channel(FaultSettings(delay_steps=3, packet_loss=1.0), n_uav=2)
+    q = np.array([[0.0, 0.0, 10.0], [5.0, 0.0, 10.0]])
+    ch.broadcast(0, 0, q, launch=True)
+    ch.deliver(0)
+    got = ch.received(2, 1, 0, 2)
+    assert got.age == 2 and ch.sent == 0
+    np.testing.assert_allclose(got.positions[:, 0], [10.0, 15.0, 20.0])
 
 
 def test_faulty_runs_are_deterministic_and_seeded():
@@ -98,10 +124,15 @@ def test_faulty_runs_are_deterministic_and_seeded():
 
 def test_delayed_plans_reach_the_problems():
     sizes = []
-    _run(["faults.delay_steps=2"], hook=lambda p, m: sizes.append((m["k"], len(p.nbp))))
+    ov = ["faults.delay_steps=2", "faults.launch_exchange=false"]
+    _run(ov, hook=lambda p, m: sizes.append((m["k"], len(p.nbp))))
     # nothing has arrived during the first two samples; afterwards neighbours are known
     assert all(n == 0 for k, n in sizes if k < 2)
     assert any(n > 0 for k, n in sizes if k >= 2)
+    # with the launch exchange (the default) the first plans are known from the start
+    sizes.clear()
+    _run(["faults.delay_steps=2"], hook=lambda p, m: sizes.append((m["k"], len(p.nbp))))
+    assert all(n > 0 for k, n in sizes if k == 1)
 
 
 # --- margins: noise tightening (eq. 3), stale plans ------------------------------------------
@@ -277,9 +308,29 @@ def test_stale_plans_of_a_crossing_neighbour_keep_the_separation():
     m = run_metrics(simulate(_crossing(faults)))
     assert m["separation_violations"] == 0 and m["min_separation_m"] >= 2 * rp
     # the same channel without the stale-plan margin flies into the protection zones
-    # (measured: 9.3 m with the margin, 3.4 m without)
+    # (measured: 11.4 m with the margin, 3.6 m without)
     bare = run_metrics(simulate(_crossing({**faults, "stale_margin": "none"})))
     assert bare["min_separation_m"] < 2 * rp < m["min_separation_m"] - 2.0
+
+
+def test_a_closing_pair_keeps_the_margin_both_ways():
+    faults = {"delay_steps": 3}
+    rp = PAPER.mpc.protection_radius
+
+    def required(extra):
+        seen = {}  # (k, uav) -> the largest separation a problem asks for
+        hook = lambda p, m: seen.update(  # noqa: E731
+            {(m["k"], m["uav"]): float(p.nbf[:, 2].max()) if len(p.nbf) else 0.0}
+        )
+        simulate(_crossing({**faults, **extra}), problem_hook=hook)
+        return seen
+
+    both, one = required({}), required({"mutual_margin": "off"})
+    # once A and B turn towards each other (measured: k = 7, 8) each asks for more than
+    # 2 R^p: the lower one from the higher one's stale plan, the higher one (mutual) from
+    # the lower one's; without the mutual margin the higher one keeps 2 R^p at every step
+    assert any(min(both[(k, 0)], both[(k, 1)]) > 2 * rp + 1.0 for k in range(12))
+    assert all(min(one[(k, 0)], one[(k, 1)]) <= 2 * rp + 1e-9 for k in range(1, 12))
 
 
 def test_noisy_positions_keep_table5_on_the_true_state(monkeypatch):
@@ -291,3 +342,38 @@ def test_noisy_positions_keep_table5_on_the_true_state(monkeypatch):
     monkeypatch.setattr(FaultSettings, "controller_view", lambda self, m, s, dt: (m, s))
     raw = simulate(load_scenario(None, ov))
     assert table5_violations(raw.states[: K + 1], MODEL, DT)["dlambda_rate"] > 0
+
+
+def test_held_priority_keeps_the_order_of_close_pairs_only():
+    new = {0: 1, 1: 2, 2: 3}  # this sample's agreement
+    old = {2: 1, 1: 2, 0: 3}  # the previous sample's
+    pos = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
+    # 0 and 2 are 5 m apart: 2 stays above 0; 1 is far from both and keeps its new place
+    held = hold_order(new, old, pos, 10.0)
+    assert list(held) == [1, 2, 0] and held == {1: 1, 2: 2, 0: 3}
+    assert hold_order(new, old, pos, 0.0) == new  # nothing held: the agreement
+    assert hold_order(new, old, pos, 4.0) == new  # no pair that close
+    every = hold_order(new, old, pos, 1e3)  # every pair held: the previous order
+    assert every == old and list(every) == [2, 1, 0]
+
+
+def test_held_priority_is_applied_by_the_faulty_channel():
+    held = _run(["faults.delay_steps=2", "faults.priority_hold_m=1000"])
+    # holding every pair: the ranks of the first sample for the whole run
+    assert (held.priority == held.priority[0]).all()
+    free = _run(["faults.delay_steps=2"])
+    assert (free.priority != free.priority[0]).any()
+
+
+def test_closing_pair_is_the_closest_approach_of_the_continuations():
+    p_i, v_i = np.array([0.0, -30.0, 10.0]), np.array([0.0, 10.0, 0.0])
+    p_j, v_j = np.array([-30.0, 3.0, 10.0]), np.array([10.0, 0.0, 0.0])
+    # independent: the distance on a fine time grid
+    t = np.linspace(0.0, 5.0, 50001)
+    d = np.linalg.norm((p_i - p_j)[None] + t[:, None] * (v_i - v_j)[None], axis=1)
+    assert closing_pair(p_i, v_i, p_j, v_j, 5.0) == pytest.approx(d.min(), abs=1e-3)
+    assert closing_pair(p_i, v_i, p_j, v_j, 5.0) == pytest.approx(3.0 / math.sqrt(2.0))
+    # too short a horizon to meet; parallel flight keeps the distance; moving apart: now
+    assert closing_pair(p_i, v_i, p_j, v_j, 1.0) == pytest.approx(d[10000])
+    assert closing_pair(p_i, v_i, p_i + 7.5, v_i, 5.0) == pytest.approx(7.5 * math.sqrt(3.0))
+    assert closing_pair(p_i, -v_i, p_j, v_j, 5.0) == pytest.approx(np.linalg.norm(p_i - p_j))

@@ -35,7 +35,14 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.faults import Channel, FaultSettings, MarginRule, held_margin
+from swarmpc.framework.faults import (
+    Channel,
+    FaultSettings,
+    MarginRule,
+    closing_pair,
+    held_margin,
+)
+from swarmpc.framework.priority import hold_order
 from swarmpc.framework.problem import MPCProblem
 from swarmpc.framework.protocols import MotionModel, Obstacle, Solver
 from swarmpc.framework.settings import MPCSettings
@@ -121,6 +128,8 @@ class SwarmController:
         self._pool: ThreadPoolExecutor | None = None
         self.faults = faults if faults is not None and faults.active else None
         self.channel: Channel | None = None
+        #: the ranks applied at the previous faulty step (faults.priority_hold_m)
+        self._fault_ranks: dict[int, int] | None = None
         self.model = model
         self.problem_hook = problem_hook
         self.obstacles = tuple(obstacles)
@@ -159,6 +168,7 @@ class SwarmController:
         for ctrl in self._uavs.values():
             ctrl.reset()
         self.channel = None
+        self._fault_ranks = None
         self._last_plans = {}
 
     def close(self) -> None:
@@ -312,20 +322,28 @@ class SwarmController:
             rule = self.faults.margin_rule(self.true_model, self.dt)  # type: ignore[union-attr]
             self.channel = Channel(self.faults, n, margins=rule)  # type: ignore[arg-type]
         ch = self.channel
+        launch = self.faults.launch_exchange and self._fault_ranks is None  # type: ignore[union-attr]
         seen = ch.measure(k, states, self.model.position_indices)
         claims = [
             c.priority_claim(seen[i], reference[i], leader_state, k) for i, c in enumerate(ctrls)
         ]
         ranks = agree_priorities(claims)
+        ix, iy, iz = self.model.position_indices
+        if self._fault_ranks is not None:  # faults.priority_hold_m (0: nothing held)
+            hold = float(self.faults.priority_hold_m)  # type: ignore[union-attr]
+            ranks = hold_order(ranks, self._fault_ranks, seen[:, [ix, iy, iz]], hold)
+        self._fault_ranks = ranks
         records: list[UAVRecord | None] = [None] * n
         held = self.faults.margin_growth == "held"  # type: ignore[union-attr]
-        ix, iy, iz = self.model.position_indices
         # every UAV's position at k + 1: fixed by its (measured) state at k (eq. 3)
         own_next = np.array(
             [self.model.step_batch(x, self.model.hold_control(x), self.dt) for x in seen]
         )[:, [ix, iy, iz]]
         base = 2.0 * self.settings.protection_radius
         lower = self.settings.lower_priority_rows  # their newest plans: hard rows only
+        mutual = lower and self.faults.mutual_margin == "closing"  # type: ignore[union-attr]
+        pos, vel = self.model.kinematics(seen)
+        horizon_s = self.settings.safety_horizon * self.dt
         for i, rank in ranks.items():
             ch.deliver(k)
             nbs = []
@@ -334,8 +352,12 @@ class SwarmController:
                     continue
                 got = ch.received(k, i, j, ctrls[i].max_horizon)
                 if got is not None:  # kept 2 R^p + margin away (stale plan, noise)
-                    # a lower-priority plan: 2 R^p only, as over a perfect link (uav_controller)
+                    # a lower-priority plan: 2 R^p only, as over a perfect link (uav_controller),
+                    # unless the pair is closing in (faults.mutual_margin = "closing")
                     margin = got.margin if rj < rank else 0.0
+                    if rj > rank and mutual:
+                        d = closing_pair(pos[i], vel[i], pos[j], vel[j], horizon_s)
+                        margin = got.margin if d < base + got.margin else 0.0
                     if held:
                         margin = held_margin(margin, own_next[i], got.positions[1], base)
                     nbs.append(
@@ -343,7 +365,10 @@ class SwarmController:
                     )
             rec = ctrls[i].step(k, seen[i], reference[i], nbs, priority=rank)
             records[i] = rec
-            ch.broadcast(k, i, ctrls[i].neighbour_plan(rec).positions)
+            plan = ctrls[i].neighbour_plan(rec).positions
+            if launch:  # the pre-flight exchange of the first plans (faults.launch_exchange)
+                ch.broadcast(k, i, plan, launch=True)
+            ch.broadcast(k, i, plan)
         return records  # type: ignore[return-value]
 
     def _dependencies(

@@ -36,6 +36,25 @@ The paper assumes perfect links. Scenario section ``[faults]``:
     at k, eq. 3), so a margin that grew (the plan aged, a message was lost) never makes the
     first separation row infeasible by itself; the receiver may not close in, but is not
     pushed out either.
+``priority_hold_m``
+    Distance (m) within which a pair of UAVs keeps its priority order of the previous sample
+    (:func:`swarmpc.framework.priority.hold_order`; default 20 m; 0: the order of section
+    3.3 is agreed again every sample, as over a perfect link). Over a delayed link the lower
+    UAV of a pair keeps the separation row against the other's stale plan; a swap while the
+    pair closes in hands the row to a UAV whose last plans did not keep it.
+``mutual_margin``
+    ``"closing"``: a UAV also keeps the stale-plan margin from the plan of a *lower*-priority
+    UAV when the two are closing in: their constant-velocity continuations from the measured
+    states come within ``2 R^p`` + that margin of each other within the safety horizon
+    (:func:`closing_pair`), so both sides of a crossing keep away from where the other may
+    be; other lower-priority plans are kept ``2 R^p`` away, as over a perfect link
+    (default). ``"off"``: lower-priority plans always ``2 R^p``.
+``launch_exchange``
+    ``true`` (default): the plans of the first sample (k = 0) are exchanged before the
+    launch, over a link without loss or delay (a pre-flight handshake), so that every UAV
+    holds a plan of every other from the start and keeps it, aged, until the first delayed
+    message arrives; ``false``: nothing is known of a neighbour before its first message
+    arrives (k = delay), and the first ``delay`` samples fly without separation rows.
 ``seed``
     Seed of the loss and noise draws (per step: ``default_rng([seed, k])``).
 
@@ -105,6 +124,9 @@ _KEYS = (
     "stale_margin",
     "stale_margin_cap_m",
     "margin_growth",
+    "priority_hold_m",
+    "mutual_margin",
+    "launch_exchange",
     "seed",
 )
 _STALE_WORDS = {"reachable": 1.0, "none": 0.0}
@@ -126,6 +148,9 @@ class FaultSettings:
     stale_margin: str | float = "reachable"
     stale_margin_cap_m: float = 9.0
     margin_growth: str = "free"
+    priority_hold_m: float = 20.0
+    mutual_margin: str = "closing"
+    launch_exchange: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -153,6 +178,17 @@ class FaultSettings:
         if not _number(c) or math.isnan(c) or c < 0:
             raise ConfigurationError(
                 f"must be a number >= 0 (inf: no cap), got {c!r}", "stale_margin_cap_m"
+            )
+        if not isinstance(self.launch_exchange, bool):
+            raise ConfigurationError(
+                f"must be true or false, got {self.launch_exchange!r}", "launch_exchange"
+            )
+        h = self.priority_hold_m
+        if not _number(h) or not (math.isfinite(h) and h >= 0):
+            raise ConfigurationError(f"must be a finite number >= 0, got {h!r}", "priority_hold_m")
+        if self.mutual_margin not in ("closing", "off"):
+            raise ConfigurationError(
+                f'must be "closing" or "off", got {self.mutual_margin!r}', "mutual_margin"
             )
         if self.margin_growth not in ("held", "free"):
             raise ConfigurationError(
@@ -370,6 +406,30 @@ def held_margin(margin: float, own_next: np.ndarray, plan_next: np.ndarray, base
     return float(min(margin, max(held, 0.0)))
 
 
+def closing_pair(
+    p_i: np.ndarray, v_i: np.ndarray, p_j: np.ndarray, v_j: np.ndarray, horizon_s: float
+) -> float:
+    """Smallest distance (m) of two UAVs continued at constant velocity over ``horizon_s``.
+
+    Parameters
+    ----------
+    p_i, v_i, p_j, v_j
+        Positions (m, (3,)) and velocities (m/s, (3,)) of the two UAVs.
+    horizon_s
+        How far ahead (s), >= 0.
+
+    Returns
+    -------
+    float
+        ``min_{0 <= t <= horizon_s} |(p_i - p_j) + t (v_i - v_j)|``.
+    """
+    r = np.asarray(p_i, float) - np.asarray(p_j, float)
+    w = np.asarray(v_i, float) - np.asarray(v_j, float)
+    ww = float(w @ w)
+    t = 0.0 if ww <= 0.0 else min(max(-float(r @ w) / ww, 0.0), float(horizon_s))
+    return float(np.linalg.norm(r + t * w))
+
+
 def extend_plan(q: np.ndarray, rows: int) -> np.ndarray:
     """Positions (m, 3) continued to at least ``rows`` rows at the last velocity."""
     if len(q) >= rows:
@@ -450,8 +510,24 @@ class Channel:
         out[:, idx] += self._noise(self.rng(k, 1), (len(out), 3))
         return out
 
-    def broadcast(self, k: int, sender: int, positions: np.ndarray) -> None:
-        """Send ``sender``'s plan (positions (m, 3), row 0 at sample ``k``) to every other UAV."""
+    def broadcast(self, k: int, sender: int, positions: np.ndarray, launch: bool = False) -> None:
+        """Send ``sender``'s plan (positions (m, 3), row 0 at sample ``k``) to every other UAV.
+
+                ``launch``: the pre-flight exchange of ``mutual_margin``
+            ``"closing"``: a UAV also keeps the stale-plan margin from the plan of a *lower*-priority
+            UAV when the two are closing in: their constant-velocity continuations from the measured
+            states come within ``2 R^p`` + that margin of each other within the safety horizon
+            (:func:`closing_pair`), so both sides of a crossing keep away from where the other may
+            be; other lower-priority plans are kept ``2 R^p`` away, as over a perfect link.
+            ``"off"`` (default): lower-priority plans always ``2 R^p``.
+        ``launch_exchange`` (no loss, no delay; not
+                counted in :attr:`sent` / :attr:`lost`)."""
+        if launch:
+            for r in range(self.n_uav):
+                if r != sender:
+                    msg = _Message(k, k, np.array(positions, dtype=float))
+                    self._pending.append((r, sender, msg))
+            return
         lost = self.rng(k, 2 + sender).random(self.n_uav) < self.faults.packet_loss
         for r in range(self.n_uav):
             if r == sender:

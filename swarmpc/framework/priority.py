@@ -38,6 +38,52 @@ def priority_order(
     )
 
 
+def hold_order(
+    ranks: dict[int, int], previous: dict[int, int], positions: np.ndarray, radius: float
+) -> dict[int, int]:
+    """Ranks that keep the previous order of every pair closer than ``radius``.
+
+    Over a faulty link (``faults.priority_hold_m``): a pair of UAVs that are within
+    ``radius`` of each other keeps the order it had at the previous sample, so the UAV that
+    has been keeping the separation row of the pair (the lower one, against the other's
+    stale plan) goes on keeping it; every other pair follows ``ranks`` (section 3.3). The
+    result is the topological order of the held pairs (acyclic: they come from one total
+    order), ties broken by ``ranks``, so it is one total order on which every UAV agrees.
+
+    Parameters
+    ----------
+    ranks
+        ``uav_id -> rank`` of this sample's agreement (1 = highest).
+    previous
+        ``uav_id -> rank`` applied at the previous sample.
+    positions
+        Positions (m) at this sample, shape (n, 3), row ``i`` for ``uav_id`` ``i``.
+    radius
+        Hold distance (m); 0 holds nothing.
+
+    Returns
+    -------
+    dict
+        ``uav_id -> rank`` (1 = highest), iteration order the priority order.
+    """
+    ids = sorted(ranks, key=ranks.__getitem__)
+    if radius <= 0 or set(previous) != set(ranks):
+        return {u: r for r, u in enumerate(ids, start=1)}
+    pos = np.asarray(positions, dtype=float)
+    above: dict[int, set[int]] = {u: set() for u in ids}  # u -> the UAVs held above u
+    for a in ids:
+        for b in ids:
+            if previous[a] < previous[b] and np.linalg.norm(pos[a] - pos[b]) < radius:
+                above[b].add(a)
+    order: list[int] = []
+    placed: set[int] = set()
+    while len(order) < len(ids):
+        nxt = next(u for u in ids if u not in placed and above[u] <= placed)
+        order.append(nxt)
+        placed.add(nxt)
+    return {u: r for r, u in enumerate(order, start=1)}
+
+
 def horizon_for(activations: Sequence[Activation], rule: str, long: int, short: int) -> int:
     """Eq. 23: N_p_s when an obstacle is detected, else N_p_l.
 
