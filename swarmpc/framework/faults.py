@@ -513,15 +513,8 @@ class Channel:
     def broadcast(self, k: int, sender: int, positions: np.ndarray, launch: bool = False) -> None:
         """Send ``sender``'s plan (positions (m, 3), row 0 at sample ``k``) to every other UAV.
 
-                ``launch``: the pre-flight exchange of ``mutual_margin``
-            ``"closing"``: a UAV also keeps the stale-plan margin from the plan of a *lower*-priority
-            UAV when the two are closing in: their constant-velocity continuations from the measured
-            states come within ``2 R^p`` + that margin of each other within the safety horizon
-            (:func:`closing_pair`), so both sides of a crossing keep away from where the other may
-            be; other lower-priority plans are kept ``2 R^p`` away, as over a perfect link.
-            ``"off"`` (default): lower-priority plans always ``2 R^p``.
-        ``launch_exchange`` (no loss, no delay; not
-                counted in :attr:`sent` / :attr:`lost`)."""
+        ``launch``: the pre-flight exchange of ``launch_exchange`` (no loss, no delay; not
+        counted in :attr:`sent` / :attr:`lost`)."""
         if launch:
             for r in range(self.n_uav):
                 if r != sender:
