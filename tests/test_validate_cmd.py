@@ -361,3 +361,8 @@ def test_fault_sweep_writes_a_table_and_a_figure(tmp_path, capsys):
     # perfect links lose nothing; with loss 1 every plan is lost
     assert by[("0.0", "0")]["plans_lost"] == "0"
     assert by[("1.0", "0")]["plans_lost"] == by[("1.0", "0")]["plans_sent"] != "0"
+    # separation along the steps (closed form) is never above the one at the samples
+    for r in rows:
+        assert float(r["min_separation_along_steps_m"]) <= float(r["min_separation_m"]) + 1e-9
+        assert int(r["separation_violations_along_steps"]) >= 0
+    assert "min separation at the samples / along steps (m)" in md

@@ -64,6 +64,8 @@ FAULT_COLUMNS = (
     "position_noise_m",
     "min_separation_m",
     "separation_violations",
+    "min_separation_along_steps_m",
+    "separation_violations_along_steps",
     "collisions",
     "min_clearance_m",
     "table5_violations",
@@ -111,6 +113,8 @@ def _metrics(run: Any) -> dict[str, Any]:
     return {
         "min_separation_m": m["min_separation_m"],
         "separation_violations": m["separation_violations"],
+        "min_separation_along_steps_m": m["min_separation_along_steps_m"],
+        "separation_violations_along_steps": m["separation_violations_along_steps"],
         "collisions": m["collisions"],
         "min_clearance_m": m["min_clearance_m"],
         "table5_violations": m["table5_violations"]["total"],
@@ -277,7 +281,10 @@ def write_fault_report(
     ok = [
         r
         for r in rows
-        if r["separation_violations"] == 0 and r["collisions"] == 0 and r["table5_violations"] == 0
+        if r["separation_violations"] == 0
+        and r["separation_violations_along_steps"] == 0
+        and r["collisions"] == 0
+        and r["table5_violations"] == 0
     ]
     noises = sorted({float(r["position_noise_m"]) for r in rows})
     body = [
@@ -285,18 +292,19 @@ def write_fault_report(
         "",
         f"Command: `{command}`",
         "",
-        f"One closed-loop run per cell; separation is violated below 2 R^p = {2 * rp:g} m. "
-        "Separation, clearance and Table 5 are measured on the true states. "
-        f"{len(ok)} of {len(rows)} cells keep separation >= 2 R^p with 0 collisions and 0 "
-        "Table 5 violations.",
+        f"One closed-loop run per cell; separation is violated below 2 R^p = {2 * rp:g} m, "
+        "at the samples and along each step (closed form). Separation, clearance (collisions: "
+        "steps whose segment enters an obstacle) and Table 5 are measured on the true states. "
+        f"{len(ok)} of {len(rows)} cells keep separation >= 2 R^p at the samples and along "
+        "the steps with 0 collisions and 0 Table 5 violations.",
         "",
         md_table(
             [
                 "noise (m)",
                 "loss",
                 "delay (steps)",
-                "min separation (m)",
-                "separation violations",
+                "min separation at the samples / along steps (m)",
+                "separation violations (samples / steps)",
                 "collisions",
                 "min clearance (m)",
                 "Table 5 violations",
@@ -309,8 +317,8 @@ def write_fault_report(
                     f"{r['position_noise_m']:g}",
                     f"{r['packet_loss']:g}",
                     r["delay_steps"],
-                    f"{r['min_separation_m']:.2f}",
-                    r["separation_violations"],
+                    f"{r['min_separation_m']:.2f} / {r['min_separation_along_steps_m']:.2f}",
+                    f"{r['separation_violations']} / {r['separation_violations_along_steps']}",
                     r["collisions"],
                     f"{r['min_clearance_m']:.2f}",
                     r["table5_violations"],
