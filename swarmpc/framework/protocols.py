@@ -236,6 +236,8 @@ class MotionModel(abc.ABC):
         U = np.asarray(U, dtype=float)
 
         f = specialise(type(self).step, "numpy")
+        if X.ndim == 1 and U.ndim == 1:  # one state: the same scalar arithmetic, no broadcast
+            return np.array(f(X, U, self.parameter_vector(dt)), dtype=float)
         out = f(np.moveaxis(X, -1, 0), np.moveaxis(U, -1, 0), self.parameter_vector(dt))
         return np.stack(np.broadcast_arrays(*out), axis=-1)
 
@@ -244,6 +246,9 @@ class MotionModel(abc.ABC):
         X = np.asarray(X, dtype=float)
 
         f = specialise(type(self).control_box, "numpy")
+        if X.ndim == 1:  # one state: the same scalar arithmetic, no broadcast
+            box = np.array(f(X, self.parameter_vector(dt)), dtype=float)
+            return box[0::2].copy(), box[1::2].copy()
         b = np.broadcast_arrays(*f(np.moveaxis(X, -1, 0), self.parameter_vector(dt)))
         return np.stack(b[0::2], axis=-1), np.stack(b[1::2], axis=-1)
 

@@ -297,13 +297,13 @@ def admissible_rollout(model: MotionModel, x0: np.ndarray, U: np.ndarray, dt: fl
         unchanged.
     """
     out = np.array(U, dtype=float)
-    x = np.asarray(x0, dtype=float)[None]
+    x = np.asarray(x0, dtype=float)
     for s in range(len(out)):
         lo, hi = model.admissible_box(x, dt)
         lo, hi = np.asarray(lo, dtype=float).reshape(-1), np.asarray(hi, dtype=float).reshape(-1)
         ok = np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)
         out[s] = np.where(ok, np.clip(out[s], lo, hi), out[s])
-        x = model.step_batch(x, out[s][None], dt)
+        x = model.step_batch(x, out[s], dt)
     return out
 
 
