@@ -191,6 +191,9 @@ def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
     lines = [
         "## Margins (`swarmpc.framework.faults`)",
         "",
+        f"Channel rules: `launch_exchange = {str(f.launch_exchange).lower()}`, "
+        f"`priority_hold_m = {f.priority_hold_m:g}`, `mutual_margin = {f.mutual_margin!r}` "
+        "(docs/safety.md). "
         f"Stale plans: `stale_margin = {f.stale_margin!r}`, "
         f"`stale_margin_cap_m = {f.stale_margin_cap_m:g}`, `margin_growth = "
         f"{f.margin_growth!r}`. The receiver's position at k + 1 is fixed by its state at k "
