@@ -3,7 +3,7 @@
 0. ``startup``: fresh processes (``--startup-runs`` of each), each importing swarmpc and
    flying the first step of the paper scenario, with an empty disk cache of compiled kernels
    (``cold``: every kernel compiled) and with the cache that the cold process filled
-   (``warm``: loaded; :mod:`swarmpc.framework.compile_cache`): wall time of the process up
+   (``warm``: loaded; :mod:`swarmpc.framework.core.compile_cache`): wall time of the process up
    to its first control, median and spread, and their ratio.
 1. ``paper``: the shipped paper scenario (6 UAVs, 100 s, 200 steps) with ``--solver``
    (default ``apcmpio``, Table 8 budget), after a warm-up run that pays the one-time costs
@@ -41,8 +41,8 @@ import numpy as np
 _FIRST_STEP = """
 import time
 t0 = time.perf_counter()
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.io.scenario import load_scenario
+from swarmpc.framework.control.simulator import simulate
 simulate(load_scenario(None, overrides=["scenario.duration_s=0.5"]), solver_name={solver!r})
 print(time.perf_counter() - t0)
 """
@@ -82,8 +82,8 @@ def _startup(solver: str, runs: int) -> dict:
 
 
 def _paper(solver: str) -> dict:
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.framework.simulator import simulate
+    from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.io.scenario import load_scenario
 
     t0 = time.perf_counter()
     simulate(load_scenario(None, overrides=["scenario.duration_s=1"]), solver_name=solver)
@@ -104,9 +104,9 @@ def _paper(solver: str) -> dict:
 
 
 def _scaling(n: int, steps: int, solver: str, coordination: str, workers: int) -> dict:
-    from swarmpc.framework.generator import generate_scenario
-    from swarmpc.framework.scenario import scenario_from_dict
-    from swarmpc.framework.simulator import simulate
+    from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.io.generator import generate_scenario
+    from swarmpc.framework.io.scenario import scenario_from_dict
 
     # M = N / 10 obstacles, at most 20 (the generator's gap rule limits the density)
     doc = generate_scenario(n, min(n // 10, 20), seed=1)

@@ -4,7 +4,7 @@ The first ``--duration`` seconds of a forest course (default ``validation/course
 are flown with APCMPIO and every subproblem is recorded; the ``--structures`` distinct padded
 structures with the most rows are then built one by one in this process: the CasADi expression
 traced with one ``casadi.Function`` per obstacle kind (the default of
-:func:`swarmpc.framework.problem.symbolic_problem`) and traced element by element (the same
+:func:`swarmpc.framework.core.problem.symbolic_problem`) and traced element by element (the same
 expression), then IPOPT's ``nlpsol`` on it. Prints per structure the row count and the times,
 then the median and spread of each and the ratio of the two trace times (same run).
 
@@ -31,8 +31,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import casadi as ca
 
-    from swarmpc.framework.problem import padded, symbolic_problem
-    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.core.problem import padded, symbolic_problem
+    from swarmpc.framework.io.scenario import load_scenario
     from swarmpc.validation.instances import record_instances
 
     sc = load_scenario(args.course, [f"scenario.duration_s={args.duration}"])

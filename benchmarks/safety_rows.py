@@ -32,8 +32,8 @@ VARIANTS = (
 
 
 def _record(overrides: list[str], duration: float) -> list[tuple]:
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.framework.simulator import simulate
+    from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.io.scenario import load_scenario
 
     sc = load_scenario(None, overrides=[f"scenario.duration_s={duration:g}", *overrides])
     problems: list[tuple] = []
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=12.0, help="seconds of the paper run")
     ap.add_argument("--every", type=int, default=3, help="solve every n-th subproblem")
     args = ap.parse_args(argv)
-    from swarmpc.framework.registry import solvers
+    from swarmpc.framework.core.registry import solvers
 
     solver = solvers.get("apcmpio")()
     rng = np.random.default_rng(0)

@@ -29,9 +29,9 @@ def judged_flight(overrides: list[str], solver: str, seed: int) -> dict[str, Any
 
     The overrides' ``solver.options.*`` apply to the scenario's solver, which is ``solver``.
     """
-    from swarmpc.framework.metrics import run_metrics
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.framework.simulator import simulate
+    from swarmpc.framework.analysis.metrics import run_metrics
+    from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.io.scenario import load_scenario
     from swarmpc.validation.closed_loop import summarise_run
 
     sc = load_scenario(None, [f"solver.name={solver}", *overrides])

@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.io.scenario import load_scenario
     from swarmpc.validation.instances import record_instances
     from swarmpc.validation.same_instance import replay_solver
 

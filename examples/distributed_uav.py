@@ -5,7 +5,7 @@ leader and formation). A node knows its own state, the shared mission (virtual l
 formation schedule) and what the others broadcast on a :class:`Bus`; nothing else. Every
 sample k:
 
-1. each node broadcasts its :class:`~swarmpc.framework.uav_controller.PriorityClaim`
+1. each node broadcasts its :class:`~swarmpc.framework.control.uav_controller.PriorityClaim`
    (threat level, distance to the leader and to its slot, section 3.3);
 2. each node computes the ranks from the claims it received (the same on every node);
 3. the nodes solve in rank order, each against the plans broadcast so far at sample k (the
@@ -26,16 +26,16 @@ import itertools
 
 import numpy as np
 
-from swarmpc.framework.formation import desired_states
-from swarmpc.framework.scenario import Scenario, load_scenario
-from swarmpc.framework.simulator import make_solver
-from swarmpc.framework.uav_controller import (
+from swarmpc.framework.control.simulator import make_solver
+from swarmpc.framework.control.uav_controller import (
     NeighbourPlan,
     PriorityClaim,
     UAVController,
     UAVRecord,
     agree_priorities,
 )
+from swarmpc.framework.io.scenario import Scenario, load_scenario
+from swarmpc.framework.mission.formation import desired_states
 
 
 class Bus:

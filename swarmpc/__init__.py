@@ -9,7 +9,7 @@ solvers) with CasADi/IPOPT as the gradient-based reference solver of the same pr
 that needs them is used.
 """
 
-from swarmpc.framework.errors import (
+from swarmpc.framework.core.errors import (
     ConfigurationError,
     MissingDependencyError,
     PluginError,

@@ -14,7 +14,7 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from swarmpc.framework.errors import ConfigurationError, MissingDependencyError, PluginError
+from swarmpc.framework.core.errors import ConfigurationError, MissingDependencyError, PluginError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_DEPENDENCY, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 

@@ -3,7 +3,7 @@ the thin wall with a window that used to be crossed between samples."""
 
 from __future__ import annotations
 
-from swarmpc.framework.scenario import scenario_from_dict
+from swarmpc.framework.io.scenario import scenario_from_dict
 
 
 def course(

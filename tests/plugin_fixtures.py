@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.mathops import fabs, sin
-from swarmpc.framework.protocols import MotionModel, Solver, SolveResult
+from swarmpc.framework.core.mathops import fabs, sin
+from swarmpc.framework.core.protocols import MotionModel, Solver, SolveResult
 
 # --- solvers ----------------------------------------------------------------------------------
 
@@ -30,7 +30,7 @@ class FakeEvaluation:
 class FakeProblem:
     """A tiny MPC-like problem: minimise |U - target|^2 subject to U <= limit.
 
-    Same attributes as :class:`swarmpc.framework.problem.MPCProblem` that ``check_solver``
+    Same attributes as :class:`swarmpc.framework.core.problem.MPCProblem` that ``check_solver``
     uses: ``n_free``, ``control_horizon``, ``n_u``, ``evaluate(U)``, ``hold_plan()``.
     """
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from plugin_fixtures import GoodSolver
 
-from swarmpc.framework import registry
+from swarmpc.framework.core import registry
 
 
 def _make_family_member() -> type:

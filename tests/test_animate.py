@@ -1,4 +1,5 @@
-"""Tests of ``swarmpc animate`` (swarmpc.framework.animation, swarmpc.commands.animate_cmd).
+"""Tests of ``swarmpc animate`` (swarmpc.framework.analysis.animation,
+swarmpc.commands.animate_cmd).
 
 One real result directory is made per module: the paper scenario cut to 3 s (6 steps, 7
 samples) through ``simulate`` and ``write_results`` (no figures). The reconstructed horizon is
@@ -18,17 +19,17 @@ pytest.importorskip("matplotlib")
 from PIL import Image  # noqa: E402  (Pillow ships with matplotlib)
 
 from swarmpc.cli import main  # noqa: E402
-from swarmpc.framework import animation  # noqa: E402
-from swarmpc.framework.animation import (  # noqa: E402
+from swarmpc.framework.analysis import animation  # noqa: E402
+from swarmpc.framework.analysis.animation import (  # noqa: E402
     DPI,
     FIGSIZE,
     animate,
     predicted_horizons,
     resolve_format,
 )
-from swarmpc.framework.errors import ConfigurationError  # noqa: E402
-from swarmpc.framework.figures import load_result  # noqa: E402
-from swarmpc.framework.scenario import load_scenario  # noqa: E402
+from swarmpc.framework.analysis.figures import load_result  # noqa: E402
+from swarmpc.framework.core.errors import ConfigurationError  # noqa: E402
+from swarmpc.framework.io.scenario import load_scenario  # noqa: E402
 
 DURATION_S = 3.0
 TITLE_ROWS = 30  # pixel rows of the "t = ... s" title, left out when comparing frames
@@ -37,8 +38,8 @@ TITLE_ROWS = 30  # pixel rows of the "t = ... s" title, left out when comparing 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A result directory of a real closed-loop run (paper scenario, first 3 s)."""
-    from swarmpc.framework.results import write_results
-    from swarmpc.framework.simulator import simulate
+    from swarmpc.framework.analysis.results import write_results
+    from swarmpc.framework.control.simulator import simulate
 
     sc = load_scenario(None, [f"scenario.duration_s={DURATION_S}"])
     out = tmp_path_factory.mktemp("run")

@@ -29,9 +29,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarmpc.cli import main
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import scenario_from_dict, shipped_scenario_text
-from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.settings import MPCSettings
+from swarmpc.framework.io.scenario import scenario_from_dict, shipped_scenario_text
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -15,9 +15,9 @@ import math
 import numpy as np
 import pytest
 
-from swarmpc.framework.contracts import check_obstacle
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.settings import MPCSettings
+from swarmpc.framework.plugins.contracts import check_obstacle
 from swarmpc.obstacles.box import Box
 from swarmpc.obstacles.cylinder import Cylinder
 from swarmpc.obstacles.fcl_geometry import fcl_collides, fcl_signed_distance
@@ -221,7 +221,7 @@ def test_ccd_sees_the_window_and_the_wall():
     window has no contact, one through the solid has; the wall is not convex for verify."""
     import fcl
 
-    from swarmpc.framework import verify
+    from swarmpc.framework.analysis import verify
 
     w = WALLS["window"]
     through = verify._ccd_contact(fcl, w, np.array([70.0, 0.0, 20.0]), np.array([90.0, 0.0, 20.0]))
@@ -248,7 +248,7 @@ def test_full_wall_meets_the_contract_and_fills_the_parameter_row():
 
 
 def _problem(kinds, obstacles, rng):
-    from swarmpc.framework.problem import MPCProblem
+    from swarmpc.framework.core.problem import MPCProblem
     from swarmpc.models.semi_decoupled import SemiDecoupledModel
 
     model = SemiDecoupledModel()
@@ -288,7 +288,7 @@ def test_numba_and_casadi_agree_on_box_and_wall_clearance_rows():
     compiled problem and the CasADi expression agree to 1e-9 (as tests/test_problem.py does
     for the built-in kinds)."""
     casadi = pytest.importorskip("casadi")
-    from swarmpc.framework.problem import symbolic_problem
+    from swarmpc.framework.core.problem import symbolic_problem
 
     kinds = (Box, Cylinder, Wall)
     obstacles = (
@@ -379,7 +379,7 @@ def test_bad_wall_config_names_the_key(change, key, message):
 def test_round_trip_through_a_scenario_file():
     import tomllib
 
-    from swarmpc.framework.scenario import dump_scenario, load_scenario, scenario_from_dict
+    from swarmpc.framework.io.scenario import dump_scenario, load_scenario, scenario_from_dict
 
     raw = tomllib.loads(dump_scenario(load_scenario(None)))
     raw["obstacles"] = [
@@ -619,11 +619,11 @@ def window_scenario(solver: str) -> dict:
 
 @pytest.fixture(scope="module", params=["ipopt", "apcmpio"])
 def window_flight(request, tmp_path_factory):
-    from swarmpc.framework.figures import draw_figures
-    from swarmpc.framework.results import write_results
-    from swarmpc.framework.scenario import scenario_from_dict
-    from swarmpc.framework.simulator import simulate
-    from swarmpc.framework.verify import verify_result
+    from swarmpc.framework.analysis.figures import draw_figures
+    from swarmpc.framework.analysis.results import write_results
+    from swarmpc.framework.analysis.verify import verify_result
+    from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.io.scenario import scenario_from_dict
 
     sc = scenario_from_dict(window_scenario(request.param))
     run = simulate(sc, solver_name=request.param)
@@ -657,7 +657,7 @@ def test_column_flies_through_the_window(window_flight):
 
 
 def test_figures_draw_the_wall_with_its_window(window_flight):
-    from swarmpc.framework.figures import load_result
+    from swarmpc.framework.analysis.figures import load_result
 
     _, _, out, _ = window_flight
     spec = load_result(out).scenario.obstacles[0]

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from swarmpc.framework.results import TRAJECTORY_COLUMNS, write_results
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.analysis.results import TRAJECTORY_COLUMNS, write_results
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.io.scenario import load_scenario
 
 TAU = 0.5
 
@@ -130,7 +130,7 @@ def test_same_command_twice_gives_identical_trajectory(tmp_path):
 
 
 def test_run_is_certified_by_swarmpc_verify(apcmpio_run):
-    from swarmpc.framework.verify import verify_result
+    from swarmpc.framework.analysis.verify import verify_result
 
     cert = verify_result(apcmpio_run)
     assert cert.passed, cert

@@ -17,7 +17,7 @@ import pytest
 from swarmpc.cli import main
 
 HELPER = """
-from swarmpc.framework.mathops import sqrt
+from swarmpc.framework.core.mathops import sqrt
 
 K = 0.0
 
@@ -30,7 +30,7 @@ SCRIPT = """
 import json, sys
 sys.path.insert(0, sys.argv[1])
 import cache_helper
-from swarmpc.framework.mathops import specialise
+from swarmpc.framework.core.mathops import specialise
 out = {}
 for k in (2.0, 3.0):
     f = specialise(cache_helper.scaled, "numba", {"K": k})
@@ -138,7 +138,7 @@ def test_each_specialisation_names_its_compiled_symbols_apart(tmp_path, monkeypa
     monkeypatch.setenv("SWARMPC_CACHE", "off")
     import cache_helper
 
-    from swarmpc.framework.mathops import specialise
+    from swarmpc.framework.core.mathops import specialise
 
     def name(k: float) -> str:
         f = specialise(cache_helper.scaled, "numba", {"K": k})
@@ -149,7 +149,7 @@ def test_each_specialisation_names_its_compiled_symbols_apart(tmp_path, monkeypa
     two, three = name(2.0), name(3.0)
     assert two != three
     assert two.startswith("scaled__") and three.startswith("scaled__")
-    from swarmpc.framework import compile_cache
+    from swarmpc.framework.core import compile_cache
 
     ident, _ = compile_cache.specialisation_hashes(
         cache_helper.scaled, "numba", {"K": 2.0}, {"error_model": "numpy", "cache": False}

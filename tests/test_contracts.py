@@ -10,16 +10,16 @@ import warnings
 import plugin_fixtures as pf  # tests/ is on sys.path (pytest rootdir-relative import)
 import pytest
 
-from swarmpc.framework import registry
-from swarmpc.framework.contracts import (
+from swarmpc.framework.core import registry
+from swarmpc.framework.core.errors import PluginError
+from swarmpc.framework.core.mathops import sqrt  # read by the test sdf functions
+from swarmpc.framework.core.registry import PluginWarning
+from swarmpc.framework.plugins.contracts import (
     ContractError,
     check_model,
     check_obstacle,
     check_solver,
 )
-from swarmpc.framework.errors import PluginError
-from swarmpc.framework.mathops import sqrt  # read by the test sdf functions
-from swarmpc.framework.registry import PluginWarning
 
 
 def _plugin_or_skip(reg: registry.Registry, name: str) -> type:
@@ -55,9 +55,11 @@ def test_obstacle_contract(name):
 
 
 def _contract_problems():
-    if importlib.util.find_spec("swarmpc.framework.examples") is None:
-        pytest.skip("swarmpc.framework.examples (contract_problems) does not exist yet")
-    from swarmpc.framework.examples import contract_problems
+    if importlib.util.find_spec("swarmpc.framework.plugins.contract_instances") is None:
+        pytest.skip(
+            "swarmpc.framework.plugins.contract_instances (contract_problems) does not exist yet"
+        )
+    from swarmpc.framework.plugins.contract_instances import contract_problems
 
     return contract_problems()
 
@@ -148,7 +150,7 @@ def test_check_obstacle_needs_a_config_and_rejects_non_obstacles():
 def test_check_obstacle_catches_sdf_backend_disagreement(monkeypatch):
     sphere = pytest.importorskip("swarmpc.obstacles.sphere")
     pytest.importorskip("casadi")
-    from swarmpc.framework import mathops
+    from swarmpc.framework.core import mathops
 
     class Sphere2(sphere.Sphere):
         @staticmethod

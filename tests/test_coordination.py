@@ -7,13 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from swarmpc.framework import uav_controller
-from swarmpc.framework.controller import SwarmController
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.faults import FaultSettings
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import make_solver, simulate
-from swarmpc.framework.verify import flight_checks
+from swarmpc.framework.analysis.verify import flight_checks
+from swarmpc.framework.control import uav_controller
+from swarmpc.framework.control.controller import SwarmController
+from swarmpc.framework.control.simulator import make_solver, simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario
+from swarmpc.framework.mission.faults import FaultSettings
 
 STEPS = 8
 FIELDS = ("states", "controls", "horizon", "priority", "cost", "violation")

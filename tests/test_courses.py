@@ -1,4 +1,4 @@
-"""Tests of the course families (swarmpc.framework.courses, ``scenario generate --family``).
+"""Tests of the course families (swarmpc.framework.io.courses, ``scenario generate --family``).
 
 The passability rules are re-checked here with geometry written in this file: the leader's
 straight path, closed-form distances to trees and moving obstacles over time, the column
@@ -19,17 +19,17 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from swarmpc.cli import main
-from swarmpc.framework import registry
-from swarmpc.framework.courses import (
+from swarmpc.framework.core import registry
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.settings import MPCSettings
+from swarmpc.framework.io.courses import (
     FAMILIES,
     course_table,
     family_parameters,
     generate_course,
     generate_course_text,
 )
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import parse_scenario, scenario_from_dict
-from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.io.scenario import parse_scenario, scenario_from_dict
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -455,7 +455,7 @@ COURSE_DIR = Path(__file__).resolve().parent.parent / "validation" / "courses"
 @pytest.mark.parametrize("path", sorted(COURSE_DIR.glob("*.toml")), ids=lambda p: p.stem)
 def test_hand_written_courses_load(path):
     """Every hand-written course of validation/courses loads (``swarmpc check``)."""
-    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.io.scenario import load_scenario
 
     sc = load_scenario(str(path))
     assert sc.duration > 0 and len(sc.uav_names) >= 1
@@ -473,7 +473,7 @@ def test_stress_courses_load_and_are_what_their_script_writes(tmp_path):
     UAVs, obstacles and schedule), and every file loads."""
     import importlib.util
 
-    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.io.scenario import load_scenario
 
     spec = importlib.util.spec_from_file_location("make_courses", STRESS_DIR / "make_courses.py")
     mod = importlib.util.module_from_spec(spec)

@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 from plugin_install import env_with, imported_from, install
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.settings import MPCSettings
 
 pytestmark = pytest.mark.skipif(
     importlib.util.find_spec("pip") is None,
@@ -78,11 +78,11 @@ RUN_MPC = textwrap.dedent(
     """
     import inspect, json, math, sys
     import numpy as np
-    from swarmpc.framework import registry
-    from swarmpc.framework.contracts import check_obstacle
-    from swarmpc.framework.controller import SwarmController
-    from swarmpc.framework.settings import MPCSettings
-    from swarmpc.framework.simulator import make_solver
+    from swarmpc.framework.core import registry
+    from swarmpc.framework.plugins.contracts import check_obstacle
+    from swarmpc.framework.control.controller import SwarmController
+    from swarmpc.framework.core.settings import MPCSettings
+    from swarmpc.framework.control.simulator import make_solver
     from swarmpc.models.semi_decoupled import SemiDecoupledModel
     from swarmpc.obstacles.fcl_geometry import fcl_signed_distance
 

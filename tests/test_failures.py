@@ -22,14 +22,14 @@ import math
 import numpy as np
 import pytest
 
-from swarmpc.framework.controller import SwarmController
-from swarmpc.framework.errors import ConfigurationError, MissingDependencyError
-from swarmpc.framework.formation import desired_states
-from swarmpc.framework.protocols import Solver, SolveResult
-from swarmpc.framework.results import write_results
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import make_solver, simulate
-from swarmpc.framework.uav_controller import NeighbourPlan, UAVController
+from swarmpc.framework.analysis.results import write_results
+from swarmpc.framework.control.controller import SwarmController
+from swarmpc.framework.control.simulator import make_solver, simulate
+from swarmpc.framework.control.uav_controller import NeighbourPlan, UAVController
+from swarmpc.framework.core.errors import ConfigurationError, MissingDependencyError
+from swarmpc.framework.core.protocols import Solver, SolveResult
+from swarmpc.framework.io.scenario import load_scenario
+from swarmpc.framework.mission.formation import desired_states
 from swarmpc.obstacles.cylinder import Cylinder
 from swarmpc.obstacles.hemisphere import Hemisphere
 from swarmpc.obstacles.sphere import Sphere
@@ -219,7 +219,7 @@ def test_plugin_returning_nan_falls_back_to_the_shifted_plan(paper, model, caplo
     x0 = np.array([0.0, 0.0, 10.0, 0.0, 10.0, 0.0])  # no obstacle anywhere near
     hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = controller(sc, NaNSolver(), obstacles=world())
-    with caplog.at_level(logging.WARNING, logger="swarmpc.framework.uav_controller"):
+    with caplog.at_level(logging.WARNING, logger="swarmpc.framework.control.uav_controller"):
         rec = ctrl.step(0, x0, straight_reference(x0, hmax))
     assert_safe(rec, model, x0, sc.dt)
     # no previous plan: the warm start is the hold plan, feasible in free space
@@ -282,7 +282,7 @@ def test_plugin_raising_is_caught_logged_and_recorded(paper, model, caplog):
     x0 = np.array([0.0, 0.0, 10.0, 0.0, 10.0, 0.0])
     hmax = max(sc.mpc.horizon_long, sc.mpc.horizon_short)
     ctrl = controller(sc, RaisingSolver(RuntimeError("factorisation failed")), obstacles=world())
-    with caplog.at_level(logging.WARNING, logger="swarmpc.framework.uav_controller"):
+    with caplog.at_level(logging.WARNING, logger="swarmpc.framework.control.uav_controller"):
         rec = ctrl.step(0, x0, straight_reference(x0, hmax))
     assert_safe(rec, model, x0, sc.dt)
     assert (rec.status, rec.fallback) == ("recovered:error:RuntimeError", "shifted_plan")

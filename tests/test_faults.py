@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.faults import Channel, FaultSettings, MarginRule, held_margin
-from swarmpc.framework.metrics import run_metrics, table5_violations
-from swarmpc.framework.scenario import load_scenario, scenario_from_dict, scenario_to_dict
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.analysis.metrics import run_metrics, table5_violations
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario, scenario_from_dict, scenario_to_dict
+from swarmpc.framework.mission.faults import Channel, FaultSettings, MarginRule, held_margin
 
 SHORT = ["scenario.duration_s=4"]
 

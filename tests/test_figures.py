@@ -1,4 +1,4 @@
-"""Tests of the figures of a result directory (swarmpc.framework.figures).
+"""Tests of the figures of a result directory (swarmpc.framework.analysis.figures).
 
 A small synthetic result directory is written here (3 UAVs flying straight along +x for 10 s
 at dt = 0.5 s, past a cylinder, a hemisphere and a sphere); expected values are hand-worked.
@@ -15,8 +15,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from swarmpc.framework.errors import ConfigurationError  # noqa: E402
-from swarmpc.framework.figures import (  # noqa: E402
+from swarmpc.framework.analysis.figures import (  # noqa: E402
     FIGURES,
     TRAJECTORY_COLUMNS,
     ObstacleSpec,
@@ -28,6 +27,7 @@ from swarmpc.framework.figures import (  # noqa: E402
     plot_rates,
     plot_section_view,
 )
+from swarmpc.framework.core.errors import ConfigurationError  # noqa: E402
 
 DT = 0.5
 K = 20  # 10 s

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.formation import (
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.mission.formation import (
     FormationPhase,
     FormationSchedule,
     desired_positions,

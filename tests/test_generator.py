@@ -1,4 +1,4 @@
-"""Tests of the scenario generator (swarmpc.framework.generator, ``swarmpc scenario generate``).
+"""Tests of the scenario generator (swarmpc.framework.io.generator, ``swarmpc scenario generate``).
 
 Geometry is recomputed here independently: the leader path is integrated from the TOML's
 segments with the sample-and-hold rule, distances to obstacles use closed-form formulas
@@ -16,16 +16,16 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from swarmpc.cli import main
-from swarmpc.framework.courses.layout import Corridor, column_offsets, virtual_leader
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.generator import (
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.courses.layout import Corridor, column_offsets, virtual_leader
+from swarmpc.framework.io.generator import (
     MAX_UAVS,
     generate_scenario,
     generate_scenario_text,
     lattice_offsets,
 )
-from swarmpc.framework.scenario import load_scenario, scenario_from_dict
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.io.scenario import load_scenario, scenario_from_dict
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -18,9 +18,9 @@ from test_verify import straight_flight_dir
 
 from swarmpc.cli import main
 from swarmpc.commands.run_cmd import summary_line
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import RunResult
-from swarmpc.framework.verify import FLIGHT_CHECKS, verify_result
+from swarmpc.framework.analysis.verify import FLIGHT_CHECKS, verify_result
+from swarmpc.framework.control.simulator import RunResult
+from swarmpc.framework.io.scenario import load_scenario
 
 HEADER = """
 [scenario]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.examples import contract_problems
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.plugins.contract_instances import contract_problems
 
 pytest.importorskip("casadi")
 

@@ -10,25 +10,16 @@ import ast
 from pathlib import Path
 
 import swarmpc
+from swarmpc.framework import ROOMS
 
 ROOT = Path(swarmpc.__file__).parent
-#: the problem definition and the plugin contracts: what every plugin may import
-CORE = {
-    f"swarmpc.framework.{name}"
-    for name in (
-        "columns",
-        "compile_cache",
-        "errors",
-        "geometry",
-        "kernel",
-        "lazy",
-        "mathops",
-        "problem",
-        "protocols",
-        "settings",
-        "workspace",
-    )
-} | {"swarmpc", "swarmpc.framework"}  # the packages' __init__ (swarmpc's: the version, errors)
+#: the problem definition and the plugin contracts: what every plugin may import (the modules
+#: of the room ``swarmpc.framework.core``)
+CORE = {f"swarmpc.framework.core.{name}" for name in ROOMS["core"]} | {
+    "swarmpc",  # the packages' __init__ (swarmpc's: the version, errors)
+    "swarmpc.framework",
+    "swarmpc.framework.core",
+}
 PLUGINS = ("swarmpc.models", "swarmpc.obstacles", "swarmpc.solvers")
 #: third-party packages slow to import or optional at import: imported inside the function
 #: that needs them (README, "Layering and imports"); any other import inside a function

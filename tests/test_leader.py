@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.leader import LeaderSegment, VirtualLeader
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.mission.leader import LeaderSegment, VirtualLeader
 
 DEG = math.pi / 180.0
 

@@ -13,13 +13,13 @@ import plugin_fixtures as pf
 import pytest
 from course_helpers import WINDOW_WALL, course
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.figures import draw_figures, load_result
-from swarmpc.framework.results import trajectory_columns, write_results
-from swarmpc.framework.scenario import dump_scenario, load_scenario
-from swarmpc.framework.simulator import simulate
-from swarmpc.framework.uav_controller import UAVController, max_step_displacement
-from swarmpc.framework.verify import verify_result
+from swarmpc.framework.analysis.figures import draw_figures, load_result
+from swarmpc.framework.analysis.results import trajectory_columns, write_results
+from swarmpc.framework.analysis.verify import verify_result
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.control.uav_controller import UAVController, max_step_displacement
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import dump_scenario, load_scenario
 from swarmpc.models.double_integrator import DoubleIntegratorModel
 from swarmpc.models.semi_decoupled import SemiDecoupledModel
 from swarmpc.solvers.pio_family import APCMPIO
@@ -160,8 +160,8 @@ def test_a_point_mass_flies_the_thin_wall_window_and_is_certified(tmp_path):
 def test_the_rate_figures_draw_the_models_declared_rate_limits():
     """The figures' bounds come from the model's hooks: Table 5's rates for eq. 3, nothing
     (NaN) for a model that declares none; the contract rejects a malformed declaration."""
-    from swarmpc.framework.contracts import ContractError, check_model
-    from swarmpc.framework.figures import _limits
+    from swarmpc.framework.analysis.figures import _limits
+    from swarmpc.framework.plugins.contracts import ContractError, check_model
 
     paper = _limits(SemiDecoupledModel())
     assert (paper.dv_max, paper.dlambda_max) == (4.0, 4.0)  # Table 5

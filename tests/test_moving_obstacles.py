@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import load_scenario, scenario_from_dict, scenario_to_dict
-from swarmpc.framework.settings import MPCSettings
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.settings import MPCSettings
+from swarmpc.framework.io.scenario import load_scenario, scenario_from_dict, scenario_to_dict
 from swarmpc.obstacles.cylinder import Cylinder
 from swarmpc.obstacles.sphere import Sphere
 
@@ -117,9 +117,9 @@ def test_velocity_round_trips_and_bad_velocity_is_named():
 def test_verify_certifies_the_crossing_against_the_moving_obstacles(
     crossing, planned_static, tmp_path
 ):
-    from swarmpc.framework.results import write_results
-    from swarmpc.framework.scenario import dump_scenario
-    from swarmpc.framework.verify import verify_result
+    from swarmpc.framework.analysis.results import write_results
+    from swarmpc.framework.analysis.verify import verify_result
+    from swarmpc.framework.io.scenario import dump_scenario
 
     sc, run = crossing
     write_results(run, tmp_path / "moving")

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from swarmpc.framework.settings import MPCSettings
+from swarmpc.framework.core.settings import MPCSettings
 from swarmpc.obstacles.cylinder import Cylinder
 from swarmpc.obstacles.hemisphere import Hemisphere
 from swarmpc.obstacles.sphere import Sphere

@@ -7,8 +7,8 @@ import pytest
 
 casadi = pytest.importorskip("casadi")
 
-from swarmpc.framework.problem import MPCProblem, padded, symbolic_problem  # noqa: E402
-from swarmpc.framework.settings import MPCSettings  # noqa: E402
+from swarmpc.framework.core.problem import MPCProblem, padded, symbolic_problem  # noqa: E402
+from swarmpc.framework.core.settings import MPCSettings  # noqa: E402
 from swarmpc.models.semi_decoupled import SemiDecoupledModel  # noqa: E402
 from swarmpc.obstacles.cylinder import Cylinder  # noqa: E402
 from swarmpc.obstacles.hemisphere import Hemisphere  # noqa: E402
@@ -228,8 +228,8 @@ def test_moving_obstacle_rows_are_the_static_sdf_at_the_displaced_point():
     obstacle displaced by d_k + s d (constant velocity), over the safety horizon; where the
     whole step's bound clears the requirement by the slack, that bound (and the sub-step
     bounds are never below it)."""
-    from swarmpc.framework.kernel import COARSE_SLACK_M
-    from swarmpc.framework.verify import _interval_bounds
+    from swarmpc.framework.analysis.verify import _interval_bounds
+    from swarmpc.framework.core.kernel import COARSE_SLACK_M
 
     n_coarse = n_steps = 0
     for required in (2.0, 45.0):  # far from every obstacle; near some of them

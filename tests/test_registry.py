@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from swarmpc.cli import main
-from swarmpc.framework import registry
-from swarmpc.framework.errors import PluginError
-from swarmpc.framework.protocols import Solver
-from swarmpc.framework.registry import BUILTINS, PluginWarning, Registry
+from swarmpc.framework.core import registry
+from swarmpc.framework.core.errors import PluginError
+from swarmpc.framework.core.protocols import Solver
+from swarmpc.framework.core.registry import BUILTINS, PluginWarning, Registry
 
 try:
     import tomllib
@@ -141,7 +141,7 @@ def test_register_uses_class_attribute_and_explicit_name(eps):
 
 
 def test_register_bare_decorator_and_obstacle_kind_attribute(eps):
-    from swarmpc.framework.protocols import Obstacle
+    from swarmpc.framework.core.protocols import Obstacle
 
     @registry.solvers.register
     class Bare(Solver):
@@ -302,7 +302,7 @@ def test_real_entry_point_objects_are_accepted(eps):
 @pytest.mark.parametrize(
     ("value", "error"),
     [
-        ("plugin_fixtures:NotASolver", "not a subclass of swarmpc.framework.protocols.Solver"),
+        ("plugin_fixtures:NotASolver", "not a subclass of swarmpc.framework.core.protocols.Solver"),
         ("plugin_fixtures:not_a_class", "is 42, not a subclass"),
         ("plugin_fixtures_no_such_module:Solver", "ModuleNotFoundError"),
         ("plugin_fixtures:Missing", "AttributeError"),
@@ -359,7 +359,7 @@ def test_registry_import_and_listing_stay_light():
         """
         import sys
         import swarmpc
-        import swarmpc.framework.registry as r
+        import swarmpc.framework.core.registry as r
         for reg in (r.models, r.obstacles, r.solvers):
             reg.names(); reg.entries(); "x" in reg
         from swarmpc.cli import main

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from course_helpers import WINDOW_WALL, course
 
-from swarmpc.framework.metrics import safety_layer_counts
-from swarmpc.framework.results import write_results
-from swarmpc.framework.simulator import simulate
-from swarmpc.framework.uav_controller import UAVController
-from swarmpc.framework.verify import verify_result
-from swarmpc.framework.workspace import Workspace
+from swarmpc.framework.analysis.metrics import safety_layer_counts
+from swarmpc.framework.analysis.results import write_results
+from swarmpc.framework.analysis.verify import verify_result
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.control.uav_controller import UAVController
+from swarmpc.framework.mission.workspace import Workspace
 from swarmpc.obstacles.box import Box
 from swarmpc.solvers.pio_family import APCMPIO
 
@@ -165,7 +165,7 @@ def test_safety_layer_replaces_an_uncertified_plan_by_a_certified_manoeuvre():
     """A plugin that returns a plan flying into a block 55 m ahead (4.6 s at 12 m/s, within
     the 5 s safety horizon): the layer applies a certified manoeuvre of the library and says
     which."""
-    from swarmpc.framework.protocols import SolveResult
+    from swarmpc.framework.core.protocols import SolveResult
 
     class StraightOn:
         name = "straight_on"
@@ -236,8 +236,8 @@ def test_safety_layer_counts():
 
 @pytest.mark.parametrize("key,value", [("safety_horizon", -1), ("clearance_substeps", -1)])
 def test_bad_safety_settings_name_the_key(key, value):
-    from swarmpc.framework.errors import ConfigurationError
-    from swarmpc.framework.settings import MPCSettings
+    from swarmpc.framework.core.errors import ConfigurationError
+    from swarmpc.framework.core.settings import MPCSettings
 
     with pytest.raises(ConfigurationError, match=f"mpc.{key}"):
         MPCSettings(**{key: value})
@@ -250,7 +250,7 @@ def test_the_no_growth_requirement_never_drops_below_the_noise_floor():
     """A UAV 0.1 m above a building plans with min(R^p, current clearance) = 0.1 m; with
     position noise the controllers plan with the floor sqrt(3) E (faults.controller_view), so
     a measured position cannot walk the requirement into the roof."""
-    from swarmpc.framework.faults import FaultSettings
+    from swarmpc.framework.mission.faults import FaultSettings
 
     roof = 10.0
     sc = course(
@@ -280,8 +280,8 @@ def test_the_no_growth_requirement_never_drops_below_the_noise_floor():
 
 @pytest.mark.parametrize("bad", [-0.1, float("nan"), 2.5, True])
 def test_intrusion_floor_outside_its_range_names_the_key(bad):
-    from swarmpc.framework.errors import ConfigurationError
-    from swarmpc.framework.settings import MPCSettings
+    from swarmpc.framework.core.errors import ConfigurationError
+    from swarmpc.framework.core.settings import MPCSettings
 
     with pytest.raises(ConfigurationError) as exc:
         MPCSettings(intrusion_floor=bad)

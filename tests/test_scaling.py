@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmpc.framework import uav_controller
-from swarmpc.framework.controller import SwarmController
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.generator import generate_scenario
-from swarmpc.framework.scenario import load_scenario, scenario_from_dict
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.control import uav_controller
+from swarmpc.framework.control.controller import SwarmController
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.generator import generate_scenario
+from swarmpc.framework.io.scenario import load_scenario, scenario_from_dict
 
 FIELDS = ("states", "controls", "horizon", "priority", "cost", "violation")
 
@@ -62,7 +62,7 @@ def test_spread_swarm_culls_far_neighbours_and_matches_unculled(monkeypatch):
 
 def test_dependencies_equal_a_brute_force_search():
     sc = scenario_from_dict(generate_scenario(40, 0, seed=3, slot_spacing_m=25.0))
-    from swarmpc.framework.simulator import make_solver
+    from swarmpc.framework.control.simulator import make_solver
 
     ctrl = SwarmController(
         model=sc.model,

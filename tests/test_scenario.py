@@ -1,4 +1,4 @@
-"""Tests of scenario files (swarmpc.framework.scenario) and ``swarmpc check`` / ``scenario``.
+"""Tests of scenario files (swarmpc.framework.io.scenario) and ``swarmpc check`` / ``scenario``.
 
 The expected numbers are the paper's Tables 2-8 (section 5) with the readings of the cells its
 text extraction garbled (noted in ``paper.toml``), typed in here by hand.
@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from swarmpc.cli import main
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import (
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.settings import MPCSettings
+from swarmpc.framework.io.scenario import (
     Scenario,
     dump_scenario,
     load_scenario,
@@ -27,7 +28,6 @@ from swarmpc.framework.scenario import (
     shipped_scenarios,
     summary,
 )
-from swarmpc.framework.settings import MPCSettings
 
 PAPER = shipped_scenario_text("paper")
 

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from plugin_install import env_with, imported_from, install
 
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.core.errors import ConfigurationError
 
 pytestmark = pytest.mark.skipif(
     importlib.util.find_spec("pip") is None,
@@ -38,11 +38,11 @@ RUN = textwrap.dedent(
     """
     import inspect, json
     import numpy as np
-    from swarmpc.framework import registry
-    from swarmpc.framework.contracts import check_solver
-    from swarmpc.framework.examples import contract_problems
-    from swarmpc.framework.scenario import load_scenario
-    from swarmpc.framework.simulator import make_solver
+    from swarmpc.framework.core import registry
+    from swarmpc.framework.plugins.contracts import check_solver
+    from swarmpc.framework.plugins.contract_instances import contract_problems
+    from swarmpc.framework.io.scenario import load_scenario
+    from swarmpc.framework.control.simulator import make_solver
     from swarmpc.validation.instances import record_instances
     from swarmpc.validation.same_instance import compare, summarise
 

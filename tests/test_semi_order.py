@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.protocols import Activation
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.settings import MPCSettings
-from swarmpc.framework.uav_controller import UAVController
+from swarmpc.framework.control.uav_controller import UAVController
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.protocols import Activation
+from swarmpc.framework.core.settings import MPCSettings
+from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.solvers.pio_family import APCMPIO
 
 LEAP = Activation(within_detection=True, ray_distance=0.0, z_term=(20.0, 1.0), mode="leap")

@@ -443,7 +443,7 @@ def test_set_changes_every_course_and_is_quoted_in_the_report(tmp_path):
     doc = json.loads((out / "safety.json").read_text(encoding="utf-8"))
     assert "--set mpc.coordination=synchronous --set mpc.horizon_short=5" in doc["command"]
     run = out / "runs" / "tiny" / "apcmpio" / "seed-7"
-    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.io.scenario import load_scenario
 
     flown = load_scenario(run / "scenario.toml")
     assert flown.mpc.coordination == "synchronous" and flown.mpc.horizon_short == 5

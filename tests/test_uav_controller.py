@@ -12,18 +12,18 @@ import sys
 import numpy as np
 import pytest
 
-from swarmpc.framework.controller import SwarmController
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.formation import desired_states
-from swarmpc.framework.priority import priority_order, threat_level
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import make_solver
-from swarmpc.framework.uav_controller import (
+from swarmpc.framework.control.controller import SwarmController
+from swarmpc.framework.control.priority import priority_order, threat_level
+from swarmpc.framework.control.simulator import make_solver
+from swarmpc.framework.control.uav_controller import (
     NeighbourPlan,
     PriorityClaim,
     UAVController,
     agree_priorities,
 )
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario
+from swarmpc.framework.mission.formation import desired_states
 
 EXAMPLE = pathlib.Path(__file__).resolve().parents[1] / "examples" / "distributed_uav.py"
 POS = [0, 1, 4]  # x, y, z in the semi-decoupled state [x, y, v, psi, z, lambda]

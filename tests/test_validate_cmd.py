@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from swarmpc.cli import main
-from swarmpc.framework.errors import ConfigurationError, PluginError
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError, PluginError
+from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.validation.closed_loop import TIME_COLUMNS, run_closed_loop
 from swarmpc.validation.executors import make_executor
 from swarmpc.validation.report import pairwise_wins

@@ -8,8 +8,8 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.validation.instances import (
     PHASES,
     classify,
@@ -185,7 +185,7 @@ def test_hybrid_is_never_worse_than_its_apcmpio_stage(recorded):
 
 
 def test_hybrid_rejects_unknown_stage_options():
-    from swarmpc.framework.simulator import make_solver
+    from swarmpc.framework.control.simulator import make_solver
 
     with pytest.raises(ConfigurationError, match="solver.options.ipopt"):
         make_solver("apcmpio+ipopt", {"ipopt": {"max_iterations": 3}})

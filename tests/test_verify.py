@@ -12,11 +12,16 @@ import numpy as np
 import pytest
 
 from swarmpc.cli import main
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.results import write_results
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import RunResult, simulate
-from swarmpc.framework.verify import CHECK_TITLES, SUBSTEPS, closest_approach, verify_result
+from swarmpc.framework.analysis.results import write_results
+from swarmpc.framework.analysis.verify import (
+    CHECK_TITLES,
+    SUBSTEPS,
+    closest_approach,
+    verify_result,
+)
+from swarmpc.framework.control.simulator import RunResult, simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.obstacles.fcl_geometry import fcl_signed_distance
 
 TAU = 0.5

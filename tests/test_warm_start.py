@@ -10,10 +10,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import make_solver
-from swarmpc.framework.uav_controller import UAVController, admissible_rollout
+from swarmpc.framework.control.simulator import make_solver
+from swarmpc.framework.control.uav_controller import UAVController, admissible_rollout
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")

@@ -12,16 +12,16 @@ from test_honest_counts import HEADER
 from test_verify import straight_flight_dir
 
 from swarmpc.cli import main
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import (
+from swarmpc.framework.analysis.verify import verify_result
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import (
     dump_scenario,
     load_scenario,
     parse_scenario,
     scenario_to_dict,
     summary,
 )
-from swarmpc.framework.verify import verify_result
-from swarmpc.framework.workspace import KEYS, UNBOUNDED, Workspace
+from swarmpc.framework.mission.workspace import KEYS, UNBOUNDED, Workspace
 
 
 def flight(tmp_path, name, *, z=10.0, lam=0.0, workspace=""):
@@ -197,7 +197,7 @@ def test_figures_draw_the_bounds(tmp_path):
     pytest.importorskip("matplotlib")
     from matplotlib.patches import Rectangle
 
-    from swarmpc.framework.figures import (
+    from swarmpc.framework.analysis.figures import (
         draw_figures,
         load_result,
         plot_section_view,

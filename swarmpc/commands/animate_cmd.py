@@ -1,6 +1,6 @@
 """``swarmpc animate DIR``: a 3-D animation of a result directory (GIF, or MP4 with ffmpeg).
 
-Errors are not caught here: a :class:`~swarmpc.framework.errors.ConfigurationError` (bad
+Errors are not caught here: a :class:`~swarmpc.framework.core.errors.ConfigurationError` (bad
 ``--fps`` / ``--every`` / ``--format`` / ``--out``, missing or incomplete directory) reaches
 :func:`swarmpc.cli.main`, which prints it as one line and exits with code 2.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from swarmpc.framework.animation import animate
+from swarmpc.framework.analysis.animation import animate
 
 
 def cmd_animate(args: argparse.Namespace) -> int:

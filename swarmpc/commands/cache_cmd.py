@@ -1,14 +1,15 @@
 """``swarmpc cache info|clear``: the disk cache of compiled kernels.
 
-See :mod:`swarmpc.framework.compile_cache` for what is kept, where, and when an entry is rebuilt.
+See :mod:`swarmpc.framework.core.compile_cache` for what is kept, where, and when an entry is
+rebuilt.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from swarmpc.framework import compile_cache
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.core import compile_cache
+from swarmpc.framework.core.errors import ConfigurationError
 
 
 def _megabytes(n: int) -> str:

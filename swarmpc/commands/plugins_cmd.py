@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from swarmpc.framework import registry
+from swarmpc.framework.core import registry
 
 #: heading -> registry, in display order
 _KINDS = (

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmpc.commands.validate_cmd import _Progress
-from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.validation.executors import check_workers, describe, make_executor
 from swarmpc.validation.reproduce import reproduce, verdict
 

@@ -9,11 +9,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.figures import draw_figures
-from swarmpc.framework.results import read_summary, write_results
-from swarmpc.framework.scenario import load_scenario
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.analysis.figures import draw_figures
+from swarmpc.framework.analysis.results import read_summary, write_results
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +55,7 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
     """The one line ``swarmpc run`` prints, from the run's ``summary.json``.
 
     Every safety figure is the one ``swarmpc verify`` recomputes (the continuous checks along
-    each step, :func:`swarmpc.framework.verify.summary_figures`); the line ends with the
+    each step, :func:`swarmpc.framework.analysis.verify.summary_figures`); the line ends with the
     certificate's verdict, ``CERTIFIED`` or ``NOT CERTIFIED`` (after the failed checks)::
 
         paper: 200 steps with apcmpio in 49.2 s (first step 0.9 s, incl. the kernels compiled or

@@ -1,6 +1,6 @@
 """``swarmpc check`` and ``swarmpc scenario list|show|generate``.
 
-Errors are not caught here: a :class:`~swarmpc.framework.errors.ConfigurationError` reaches
+Errors are not caught here: a :class:`~swarmpc.framework.core.errors.ConfigurationError` reaches
 :func:`swarmpc.cli.main`, which prints it as one line and exits with code 2.
 """
 
@@ -9,10 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmpc.framework.courses import generate_course_text
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.generator import generate_scenario_text
-from swarmpc.framework.scenario import (
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.courses import generate_course_text
+from swarmpc.framework.io.generator import generate_scenario_text
+from swarmpc.framework.io.scenario import (
     load_scenario,
     shipped_scenario_text,
     shipped_scenarios,
@@ -110,8 +110,8 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 
     ``show`` prints the shipped file verbatim (comments included), so that
     ``swarmpc scenario show paper > my.toml`` gives an editable copy. ``generate`` writes the
-    TOML of :func:`swarmpc.framework.generator.generate_scenario_text` (a random field of M
-    obstacles) or, with ``--family``, of :func:`swarmpc.framework.courses.generate_course_text`
+    TOML of :func:`swarmpc.framework.io.generator.generate_scenario_text` (a random field of M
+    obstacles) or, with ``--family``, of :func:`swarmpc.framework.io.courses.generate_course_text`
     to ``FILE`` (or stdout); a bad argument is reported under its option's name
     (``--uavs: must be ...``).
 

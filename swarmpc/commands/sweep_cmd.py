@@ -2,10 +2,10 @@
 
 ``swarmpc sweep safety --families forest,walls,urban,movers --seeds N --solvers
 apcmpio,ipopt --uavs 6 --workers 2 --out DIR [--duration S] [--scheduler ADDR]`` flies the
-first N seeds of each family that the generator accepts (:mod:`swarmpc.framework.courses`;
-``field``: the obstacle fields of :mod:`swarmpc.framework.generator`) with every solver in
+first N seeds of each family that the generator accepts (:mod:`swarmpc.framework.io.courses`;
+``field``: the obstacle fields of :mod:`swarmpc.framework.io.generator`) with every solver in
 closed loop, writes each run as a result directory under ``DIR/runs`` and certifies it with
-:func:`swarmpc.framework.verify.verify_result`; ``DIR`` receives ``safety.json``,
+:func:`swarmpc.framework.analysis.verify.verify_result`; ``DIR`` receives ``safety.json``,
 ``safety.csv`` and ``safety.md`` (:func:`swarmpc.validation.sweeps.write_safety_report`) and
 the summary table is printed. The runs are tasks on the executor of
 :func:`swarmpc.validation.executors.make_executor` (``--workers``, ``--scheduler``).
@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmpc.commands.validate_cmd import solver_names
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.validation.executors import (
     SerialExecutor,
     check_workers,

@@ -9,7 +9,7 @@
 
 The tasks run on the executor of :func:`swarmpc.validation.executors.make_executor`
 (``--workers``, ``--scheduler``). Errors a user can cause raise
-:class:`~swarmpc.framework.errors.ConfigurationError` / ``PluginError`` (exit 2, one line).
+:class:`~swarmpc.framework.core.errors.ConfigurationError` / ``PluginError`` (exit 2, one line).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.scenario import load_scenario
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.validation.campaign import check_solvers, positive_int, report_dir, validate
 from swarmpc.validation.executors import check_workers, describe, make_executor
 from swarmpc.validation.sweeps import fault_sweep, write_fault_report

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from swarmpc.framework.verify import verify_result, write_certificate
+from swarmpc.framework.analysis.verify import verify_result, write_certificate
 
 
 def cmd_verify(args: Any) -> int:

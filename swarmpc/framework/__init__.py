@@ -1,1 +1,89 @@
-"""The parts every plugin plugs into (imports no plugin module by name)."""
+"""The parts every plugin plugs into (imports no plugin module by name), in rooms.
+
+One subpackage per room, lowest first; a room imports, at module level, only the rooms before
+it (``tests/test_layering.py``):
+
+core: mathops, kernel, problem, protocols, geometry, settings, errors, lazy, compile_cache, registry
+mission: leader, formation, faults, workspace
+control: priority, uav_controller, controller, simulator
+io: scenario, generator, courses/
+analysis: results, columns, metrics, verify, figures, animation
+plugins: contracts, contract_instances
+
+What each room holds is its ``__init__``'s docstring.
+
+The flat module paths of before stay importable: ``swarmpc.framework.<name>`` (and its
+submodules, ``swarmpc.framework.courses.layout``) is the module of its room itself, not a copy
+(``swarmpc.framework.faults is swarmpc.framework.mission.faults``), imported on first use by
+the finder below; :data:`ALIASES` is the table.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from importlib.machinery import ModuleSpec
+from types import ModuleType
+from typing import Any
+
+#: room -> the modules it holds, lowest room first
+ROOMS: dict[str, tuple[str, ...]] = {
+    "core": (
+        "compile_cache",
+        "errors",
+        "geometry",
+        "kernel",
+        "lazy",
+        "mathops",
+        "problem",
+        "protocols",
+        "registry",
+        "settings",
+    ),
+    "mission": ("faults", "formation", "leader", "workspace"),
+    "control": ("controller", "priority", "simulator", "uav_controller"),
+    "io": ("courses", "generator", "scenario"),
+    "analysis": ("animation", "columns", "figures", "metrics", "results", "verify"),
+    "plugins": ("contract_instances", "contracts"),
+}
+#: modules renamed in the move: old name -> name in its room
+_RENAMED = {"contract_instances": "examples"}
+#: old flat name -> the module's path under ``swarmpc.framework``
+ALIASES: dict[str, str] = {
+    _RENAMED.get(name, name): f"{room}.{name}" for room, names in ROOMS.items() for name in names
+}
+
+
+def _target(fullname: str) -> str | None:
+    """The module that the old path ``fullname`` names (None: not an old path)."""
+    prefix = f"{__name__}."
+    if not fullname.startswith(prefix):
+        return None
+    head, dot, tail = fullname[len(prefix) :].partition(".")
+    new = ALIASES.get(head)
+    return None if new is None else f"{prefix}{new}{dot}{tail}"
+
+
+class _AliasFinder:
+    """Meta-path finder and loader of the old paths: loading one imports the module of its
+    room and puts that module into ``sys.modules`` under the old name (the import system
+    returns what ``sys.modules`` holds after ``exec_module``)."""
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> ModuleSpec | None:
+        return None if _target(fullname) is None else ModuleSpec(fullname, self)
+
+    def create_module(self, spec: ModuleSpec) -> None:
+        return None
+
+    def exec_module(self, module: ModuleType) -> None:
+        sys.modules[module.__name__] = importlib.import_module(str(_target(module.__name__)))
+
+
+def __getattr__(name: str) -> ModuleType:
+    """``swarmpc.framework.<old name>`` as an attribute, before anything imported it."""
+    if name in ALIASES:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+sys.meta_path.insert(0, _AliasFinder())

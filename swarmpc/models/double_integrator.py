@@ -16,7 +16,7 @@ control of sample k first moves the position at k + 2.
 It is not the paper's model (eq. 3): it exists so that the framework's motion-model seam is
 exercised by a second model with a different state layout, no yaw and no minimum speed. The
 safety continuation beyond N_p holds the plan's last control, as eq. 9 does from N_m to N_p
-(the default :meth:`~swarmpc.framework.protocols.MotionModel.continuation`), so the velocity
+(the default :meth:`~swarmpc.framework.core.protocols.MotionModel.continuation`), so the velocity
 bounds make every certified plan end on a coast or a bounded acceleration. Measured on
 ``paper_double_integrator`` against a coast (zero acceleration) and a brake-to-rest
 continuation, it gave the fewest uncertified IPOPT steps (18, against 23 and 19) and the
@@ -34,9 +34,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.mathops import fmax, fmin  # noqa: F401  (re-bound by specialise)
-from swarmpc.framework.protocols import MotionModel
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.mathops import fmax, fmin  # noqa: F401  (re-bound by specialise)
+from swarmpc.framework.core.protocols import MotionModel
 from swarmpc.obstacles._common import check_keys, number
 
 #: scenario key -> dataclass field (SI units)
@@ -191,7 +191,7 @@ class DoubleIntegratorModel(MotionModel):
 
     def velocity_change_bounds(self) -> tuple[float, float]:
         """Bounds on how fast and how far the velocity can change (the margins of stale and
-        synchronous plans, :mod:`swarmpc.framework.faults`).
+        synchronous plans, :mod:`swarmpc.framework.mission.faults`).
 
         Returns
         -------

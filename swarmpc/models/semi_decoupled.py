@@ -14,9 +14,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.mathops import cos, fmax, fmin, select, sin, specialise  # noqa: F401  (re-bound by specialise)
-from swarmpc.framework.protocols import MotionModel
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.mathops import cos, fmax, fmin, select, sin, specialise  # noqa: F401  (re-bound by specialise)
+from swarmpc.framework.core.protocols import MotionModel
 from swarmpc.obstacles._common import check_keys, number
 
 _DEG = math.pi / 180.0
@@ -267,7 +267,7 @@ class SemiDecoupledModel(MotionModel):
         z_hi = fmax(z_hi, z_lo)
         return (v_lo, v_hi, p_lo, p_hi, z_lo, z_hi)
 
-    # --- margins for measurement errors and stale plans (swarmpc.framework.faults) -------
+    # --- margins for measurement errors and stale plans (swarmpc.framework.mission.faults) -------
     def tightened(self, position_error_m: float, dt: float) -> SemiDecoupledModel:
         """The model to plan with when the measured position is off by up to
         ``position_error_m`` per axis, so that eq. 5 and Table 5 hold on the *true* state.

@@ -8,7 +8,7 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.core.errors import ConfigurationError
 
 
 def check_keys(table: Mapping[str, Any], allowed: set[str], path: str) -> None:

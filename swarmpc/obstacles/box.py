@@ -19,7 +19,7 @@ the centre has box coordinates ``u = dx cos(yaw) - dy sin(yaw)``,
 
 Signed distance
 ---------------
-Exact (:meth:`Box.sdf`, written over :mod:`swarmpc.framework.mathops`): the offset is
+Exact (:meth:`Box.sdf`, written over :mod:`swarmpc.framework.core.mathops`): the offset is
 rotated into the box's axes, and with ``q = |(u, w, z - z_c)| - (a, b, h)`` the distance is
 ``|max(q, 0)|`` outside and ``max(q_u, q_w, q_z)`` inside. A rotation preserves distances,
 so this is the Euclidean signed distance, 1-Lipschitz (the continuous clearance rows and
@@ -55,11 +55,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.geometry import NORM_EPS2
-from swarmpc.framework.lazy import require
-from swarmpc.framework.mathops import fabs, fmax, fmin, sqrt
-from swarmpc.framework.protocols import Activation, Obstacle
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.geometry import NORM_EPS2
+from swarmpc.framework.core.lazy import require
+from swarmpc.framework.core.mathops import fabs, fmax, fmin, sqrt
+from swarmpc.framework.core.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import check_keys, name, number
 from swarmpc.obstacles.cylinder import Cylinder
 
@@ -258,7 +258,7 @@ class Box(Obstacle):
             UAV kinematic state ``[x, y, v_h, psi, z, v_z]`` (m, m, m/s, rad, m, m/s) of the
             semi-decoupled model.
         settings
-            :class:`swarmpc.framework.settings.MPCSettings`.
+            :class:`swarmpc.framework.core.settings.MPCSettings`.
 
         Returns
         -------

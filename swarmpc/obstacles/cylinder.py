@@ -12,10 +12,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.geometry import NORM_EPS2, ray_foot
-from swarmpc.framework.lazy import require
-from swarmpc.framework.mathops import fabs, fmax, fmin, select, sqrt
-from swarmpc.framework.protocols import Activation, Obstacle
+from swarmpc.framework.core.geometry import NORM_EPS2, ray_foot
+from swarmpc.framework.core.lazy import require
+from swarmpc.framework.core.mathops import fabs, fmax, fmin, select, sqrt
+from swarmpc.framework.core.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import Key, KeyTable
 
 #: height used for the FCL geometry of an infinite cylinder (m); any UAV altitude is far below

@@ -66,7 +66,7 @@ box 30 % larger than each, inside and outside): max |fcl_signed_distance - signe
 1.0e-7 m (tests/test_obstacles.py asserts 1e-6); ``fcl_collides`` agreed with
 ``signed_distance(center) < radius`` for every ball not within 1e-6 m of touching.
 
-FCL is imported lazily (:func:`swarmpc.framework.lazy.require`), so ``import swarmpc`` does not
+FCL is imported lazily (:func:`swarmpc.framework.core.lazy.require`), so ``import swarmpc`` does not
 import it.
 """
 
@@ -78,8 +78,8 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.lazy import require
-from swarmpc.framework.protocols import Obstacle
+from swarmpc.framework.core.lazy import require
+from swarmpc.framework.core.protocols import Obstacle
 from swarmpc.obstacles.hemisphere import Hemisphere
 
 
@@ -128,7 +128,7 @@ def fcl_pieces(obstacle: Obstacle) -> list[tuple[Any, Any]]:
 
     ``fcl_geometry()`` returns one piece or a list of pieces, each ``(geometry, translation
     (3,))`` or ``(geometry, rotation (3, 3), translation (3,))`` (see
-    :meth:`swarmpc.framework.protocols.Obstacle.fcl_geometry`); ValueError when malformed or
+    :meth:`swarmpc.framework.core.protocols.Obstacle.fcl_geometry`); ValueError when malformed or
     empty.
     """
     fcl = _fcl()

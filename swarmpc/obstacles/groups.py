@@ -36,7 +36,7 @@ For a group of two or more, at time k (:meth:`ObstacleGroups.group_activation`):
 4. **reference rule** (walls, and groups of two or more): when the decision of steps 1-3
    (or a wall's own) switches a leap or bypass term on, but the UAV's reference positions
    from sample k on (the formation slot over the next ``2 d^d / step_reach`` samples:
-   :func:`swarmpc.framework.uav_controller.reference_rows`), followed as a polyline, reach
+   :func:`swarmpc.framework.control.uav_controller.reference_rows`), followed as a polyline, reach
    the structure and keep ``R^p + OPENING_MARGIN`` from every member there (certified on
    samples ``h`` apart as in step 2), the structure is passed where the formation schedule
    puts the slot: mode ``"opening"`` for every member, no terms. A formation changing into
@@ -46,7 +46,7 @@ For a group of two or more, at time k (:meth:`ObstacleGroups.group_activation`):
 
 Wiring
 ------
-The MPC decides the terms in :meth:`swarmpc.framework.uav_controller.UAVController._decide`
+The MPC decides the terms in :meth:`swarmpc.framework.control.uav_controller.UAVController._decide`
 with ``[o.activation_at(x0, t, s) for o in self.obstacles]``. :class:`ObstacleGroups` is the
 drop-in: build it once from the controller's obstacles and the protection radius and call
 :meth:`ObstacleGroups.activations_at` with the same arguments; the result is one activation
@@ -62,9 +62,9 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.geometry import velocity_vector
-from swarmpc.framework.lazy import require
-from swarmpc.framework.protocols import Activation, Obstacle
+from swarmpc.framework.core.geometry import velocity_vector
+from swarmpc.framework.core.lazy import require
+from swarmpc.framework.core.protocols import Activation, Obstacle
 from swarmpc.obstacles.box import Box
 from swarmpc.obstacles.fcl_geometry import collision_objects
 from swarmpc.obstacles.wall import OPENING_MARGIN, SegmentEnvelope, Wall, segment_avoidance
@@ -266,7 +266,7 @@ class ObstacleGroups:
         t
             Time (s) of sample k (where moving obstacles are).
         settings
-            :class:`swarmpc.framework.settings.MPCSettings`.
+            :class:`swarmpc.framework.core.settings.MPCSettings`.
         reference
             The UAV's reference positions from sample k on, shape (m, 3) (m), or None.
         """

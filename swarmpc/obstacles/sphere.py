@@ -7,16 +7,16 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.geometry import (
+from swarmpc.framework.core.geometry import (
     NORM_EPS2,
     ball_avoidance,
     ray_foot,
     section_radius,
     velocity_vector,
 )
-from swarmpc.framework.lazy import require
-from swarmpc.framework.mathops import sqrt
-from swarmpc.framework.protocols import Activation, Obstacle
+from swarmpc.framework.core.lazy import require
+from swarmpc.framework.core.mathops import sqrt
+from swarmpc.framework.core.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import Key, KeyTable
 
 

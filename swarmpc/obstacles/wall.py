@@ -14,7 +14,7 @@ wall's face shape ``S`` (the rectangle ``[0, L] x [z_min, z_max]`` minus the ope
 
 Signed distance (exact)
 -----------------------
-:meth:`Wall.sdf` is written over :mod:`swarmpc.framework.mathops` in three parts, all exact:
+:meth:`Wall.sdf` is written over :mod:`swarmpc.framework.core.mathops` in three parts, all exact:
 
 1. Outside ``S`` (in the face plane): the distance to ``S`` is the smallest distance to its
    solid rectangles (the columns between openings, and below / above each opening its sill
@@ -79,11 +79,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.geometry import NORM_EPS2
-from swarmpc.framework.lazy import require
-from swarmpc.framework.mathops import fabs, fmax, fmin, select, sqrt
-from swarmpc.framework.protocols import Activation, Obstacle
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.geometry import NORM_EPS2
+from swarmpc.framework.core.lazy import require
+from swarmpc.framework.core.mathops import fabs, fmax, fmin, select, sqrt
+from swarmpc.framework.core.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import check_keys, name, number
 
 #: openings one wall can hold (its parameter row: 8 + 4 * MAX_OPENINGS = PARAM_WIDTH floats)
@@ -271,7 +271,7 @@ def segment_avoidance(
         Abscissa (m along the centre line) where the velocity ray meets the slab; clipped to
         ``[0, length]``.
     settings
-        :class:`swarmpc.framework.settings.MPCSettings`.
+        :class:`swarmpc.framework.core.settings.MPCSettings`.
     ray_distance
         Recorded in the activation (m).
     above_footprint
@@ -627,7 +627,7 @@ class Wall(Obstacle):
             UAV kinematic state ``[x, y, v_h, psi, z, v_z]`` (m, m, m/s, rad, m, m/s) of the
             semi-decoupled model.
         settings
-            :class:`swarmpc.framework.settings.MPCSettings`.
+            :class:`swarmpc.framework.core.settings.MPCSettings`.
 
         Returns
         -------

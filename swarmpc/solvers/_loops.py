@@ -3,9 +3,9 @@
 Written as plain Python over numpy so that they also run uncompiled (slowly) for debugging;
 :func:`swarmpc.solvers.population.compiled_loops` compiles them per problem kernel, with the
 global ``member_eval(z, pa)`` bound to that kernel's member evaluator (cost, violation;
-:func:`swarmpc.framework.kernel.member_eval`); ``pa`` is its argument tuple. Binding it as a
+:func:`swarmpc.framework.core.kernel.member_eval`); ``pa`` is its argument tuple. Binding it as a
 global rather than passing it lets the compiled loop be kept on disk
-(:mod:`swarmpc.framework.compile_cache`). Random numbers come
+(:mod:`swarmpc.framework.core.compile_cache`). Random numbers come
 from numba's per-thread generator, seeded at the start of every solve (deterministic).
 """
 

@@ -14,9 +14,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.problem import deb_better
-from swarmpc.framework.protocols import Solver, SolveResult
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.problem import deb_better
+from swarmpc.framework.core.protocols import Solver, SolveResult
 from swarmpc.solvers.ipopt import IpoptSolver
 from swarmpc.solvers.pio_family import APCMPIO
 

@@ -1,7 +1,7 @@
 """CasADi/IPOPT: the gradient-based reference solver of the same MPC problem.
 
-The NLP is the kernel of :mod:`swarmpc.framework.kernel` traced on SX symbols
-(:func:`swarmpc.framework.problem.symbolic_problem`): decision = the free controls in
+The NLP is the kernel of :mod:`swarmpc.framework.core.kernel` traced on SX symbols
+(:func:`swarmpc.framework.core.problem.symbolic_problem`): decision = the free controls in
 physical units, parameters = everything that changes between steps, rows ``g <= 0``. One
 ``nlpsol`` is built per problem structure and reused; it is warm-started from the given plan
 (the shifted previous plan) and from the multipliers of the previous solve of the same UAV
@@ -20,10 +20,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.lazy import require
-from swarmpc.framework.problem import deb_better, padded, symbolic_problem
-from swarmpc.framework.protocols import Solver, SolveResult
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.lazy import require
+from swarmpc.framework.core.problem import deb_better, padded, symbolic_problem
+from swarmpc.framework.core.protocols import Solver, SolveResult
 
 log = logging.getLogger(__name__)
 

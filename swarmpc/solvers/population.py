@@ -4,7 +4,7 @@ incumbent rule and the result / fallback logic.
 The search runs in coordinates normalised to the state-dependent admissible control box
 (docs/paper_reading.md, Section 4: the Cauchy scale p = 1 and the map-compass factor then mean
 the same for a speed in m/s and a yaw in rad). Each candidate is decoded to controls and
-evaluated by the shared compiled kernel (:func:`swarmpc.framework.kernel.member_eval`); the
+evaluated by the shared compiled kernel (:func:`swarmpc.framework.core.kernel.member_eval`); the
 incumbent is chosen by Deb's feasibility rules (feasible beats infeasible; among feasible the
 lower cost; among infeasible the lower violation), which is the paper's "global best" with its
 step 6 check.
@@ -23,9 +23,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.mathops import specialise
-from swarmpc.framework.protocols import Solver, SolveResult
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.mathops import specialise
+from swarmpc.framework.core.protocols import Solver, SolveResult
 from swarmpc.solvers import _loops as L
 
 _COMPILED: dict[Any, dict[str, Any]] = {}
@@ -34,7 +34,7 @@ _LOCK = threading.Lock()
 
 def compiled_loops(member_eval: Any) -> dict[str, Any]:
     """The numba-compiled search loops of :mod:`swarmpc.solvers._loops` for one problem
-    kernel (``member_eval``: :attr:`swarmpc.framework.problem.CompiledKernels.member_eval`),
+    kernel (``member_eval``: :attr:`swarmpc.framework.core.problem.CompiledKernels.member_eval`),
     compiled once per process or loaded from the disk cache."""
     with _LOCK:
         if member_eval not in _COMPILED:

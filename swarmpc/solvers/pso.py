@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
+from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.solvers.population import PopulationSolver, compiled_loops
 
 

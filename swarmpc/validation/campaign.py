@@ -7,7 +7,7 @@ and seed (:mod:`swarmpc.validation.closed_loop`), and writes the report director
 (:mod:`swarmpc.validation.report`). The CLI parses its options and calls it; a validation
 script calls it directly::
 
-    from swarmpc.framework.scenario import load_scenario
+    from swarmpc.framework.io.scenario import load_scenario
     from swarmpc.validation import validate
 
     doc = validate(load_scenario("paper"), solvers=["apcmpio", "ipopt"], seeds=2, every=8,
@@ -27,8 +27,8 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework import registry
-from swarmpc.framework.errors import ConfigurationError, PluginError
+from swarmpc.framework.core import registry
+from swarmpc.framework.core.errors import ConfigurationError, PluginError
 from swarmpc.validation.closed_loop import run_closed_loop, summarise_run
 from swarmpc.validation.executors import SerialExecutor, inherits_parent_state
 from swarmpc.validation.instances import record_instances
@@ -129,7 +129,7 @@ def validate(
     Parameters
     ----------
     scenario
-        A loaded scenario (:func:`swarmpc.framework.scenario.load_scenario`).
+        A loaded scenario (:func:`swarmpc.framework.io.scenario.load_scenario`).
     solvers
         Registered solver names (:func:`check_solvers`).
     out

@@ -1,7 +1,7 @@
 """Closed-loop comparison of solvers over seeds (the paper's Figs. 21-22).
 
 Every (solver, seed) pair drives the swarm through the whole scenario with
-:func:`swarmpc.framework.simulator.simulate`; each run is an independent task
+:func:`swarmpc.framework.control.simulator.simulate`; each run is an independent task
 (:func:`closed_loop_task`, a pure function of scenario, solver name and seed) submitted to any
 :class:`concurrent.futures.Executor`. A task returns a :class:`LoopRun`, only the small arrays
 and figures of the run, so that sending it back from a worker process is cheap:
@@ -13,7 +13,7 @@ objective per step
 solve time per step
     Mean over UAVs of the solve wall time at step k (s), shape (K,) (the paper's Fig. 21).
 metrics
-    From :func:`swarmpc.framework.metrics.run_metrics`: formation error, minimum separation
+    From :func:`swarmpc.framework.analysis.metrics.run_metrics`: formation error, minimum separation
     and clearance, Table-5 violations, collisions, plus the number of applied plans that
     violate a hard constraint and the status / fallback counts.
 
@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.metrics import run_metrics
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.analysis.metrics import run_metrics
+from swarmpc.framework.control.simulator import simulate
 from swarmpc.validation.executors import SerialExecutor
 
 #: violation above which an applied plan counts as violating a hard constraint (as in
@@ -108,7 +108,7 @@ def _counts_text(counts: Mapping[str, int]) -> str:
 
 
 def summarise_run(run: Any) -> LoopRun:
-    """The :class:`LoopRun` of a :class:`~swarmpc.framework.simulator.RunResult`.
+    """The :class:`LoopRun` of a :class:`~swarmpc.framework.control.simulator.RunResult`.
 
     Raises
     ------

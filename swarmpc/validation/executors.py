@@ -34,7 +34,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import Any
 
-from swarmpc.framework.errors import ConfigurationError, MissingDependencyError
+from swarmpc.framework.core.errors import ConfigurationError, MissingDependencyError
 
 #: install hint of the optional Dask dependency
 DASK_HINT = 'pip install "swarmpc[dask]"  (or: pip install "dask[distributed]")'

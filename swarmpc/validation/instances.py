@@ -1,7 +1,7 @@
 """Recorded MPC instances: every subproblem a closed-loop run solved, enough to re-solve it.
 
 A closed-loop run with :func:`record_instances` keeps each
-:class:`~swarmpc.framework.problem.MPCProblem` (its parameters: state at k, reference,
+:class:`~swarmpc.framework.core.problem.MPCProblem` (its parameters: state at k, reference,
 horizon, active terms, neighbour plans, required clearances) with the warm start the
 controller gave the solver. Re-solving an instance with any solver therefore solves exactly
 the problem the closed loop posed (the same-instance comparison; the solve-step benchmark).
@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.problem import MPCProblem
-from swarmpc.framework.results import atomic_write
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.analysis.results import atomic_write
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.problem import MPCProblem
 
 PHASES = ("open flight", "obstacle nearby", "formation change")
 #: version of the pickled instance file layout

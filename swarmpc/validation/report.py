@@ -1,6 +1,6 @@
 """The validation report directory: report.md, CSV tables, figures and validation.json.
 
-Files (all written atomically with :func:`swarmpc.framework.results.atomic_write`):
+Files (all written atomically with :func:`swarmpc.framework.analysis.results.atomic_write`):
 
 ``report.md``
     Tables a reader can judge, the figures, the command, the validation targets (see
@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.lazy import require
-from swarmpc.framework.results import atomic_write, json_ready, versions
+from swarmpc.framework.analysis.results import atomic_write, json_ready, versions
+from swarmpc.framework.core.lazy import require
 from swarmpc.validation.closed_loop import METRICS, LoopRun, aggregate
 from swarmpc.validation.instances import PHASES
 from swarmpc.validation.same_instance import REFERENCE, summarise

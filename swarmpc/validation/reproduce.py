@@ -20,9 +20,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmpc.framework.figures import draw_figures
-from swarmpc.framework.results import read_summary, write_results
-from swarmpc.framework.simulator import simulate
+from swarmpc.framework.analysis.figures import draw_figures
+from swarmpc.framework.analysis.results import read_summary, write_results
+from swarmpc.framework.control.simulator import simulate
 from swarmpc.validation.campaign import positive_int, report_dir, validate
 from swarmpc.validation.report import FIG22_SOLVERS
 

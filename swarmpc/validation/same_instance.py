@@ -4,12 +4,12 @@ For each recorded instance every solver under test solves the problem from the w
 the closed loop gave it. The reference is the best cost found on the instance: by the solvers
 under test and by IPOPT started from the warm start, from the hold-the-state plan and from
 every solver's answer (a multi-start IPOPT). Costs and violations come from the shared problem
-definition (:meth:`swarmpc.framework.problem.MPCProblem.evaluate`) whatever produced the plan.
+definition (:meth:`swarmpc.framework.core.problem.MPCProblem.evaluate`) whatever produced the plan.
 
 Per instance and solver: cost, gap, total gap, violation, feasibility, fallback, status and
 solve time. The gap is measured against the part of the cost the subproblem can change
 (``gap_denominator = "free"``): a semi-decoupled subproblem leaves the other part of eqs.
-21-22 to its fixed controls (:meth:`~swarmpc.framework.problem.MPCProblem.fixed_cost`, the
+21-22 to its fixed controls (:meth:`~swarmpc.framework.core.problem.MPCProblem.fixed_cost`, the
 same for every plan of the instance), so with ``F`` that fixed part
 
 ``gap = (J - J_best) / max(|J_best - F|, gap_epsilon)``, and
@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.problem import deb_better
-from swarmpc.framework.protocols import Solver
-from swarmpc.framework.simulator import make_solver
+from swarmpc.framework.control.simulator import make_solver
+from swarmpc.framework.core.problem import deb_better
+from swarmpc.framework.core.protocols import Solver
 from swarmpc.solvers.ipopt import IpoptSolver
 from swarmpc.validation.instances import PHASES, Instance
 

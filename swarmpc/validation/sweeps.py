@@ -4,18 +4,18 @@ Fault sweep (``swarmpc validate --faults``)
     The scenario (default: the paper's) flown with ``packet_loss`` in ``losses``,
     ``delay_steps`` in ``delays`` and ``position_noise_m`` in ``noises`` (every combination;
     the other ``[faults]`` keys, e.g. the margins, are the scenario's;
-    :mod:`swarmpc.framework.faults`), one run per cell: min separation, separation
+    :mod:`swarmpc.framework.mission.faults`), one run per cell: min separation, separation
     violations (pairs closer than 2 R^p), collisions (samples inside an obstacle), Table 5
     violations, all on the true states, the formation error (mean and final, horizontal)
     and the steps without a plan that holds every hard row, against loss rate, delay and
     noise, with a figure.
 
 Safety sweep (``swarmpc sweep safety``, ``python -m swarmpc.validation.sweeps safety``)
-    Seeded courses of each family (:mod:`swarmpc.framework.courses`; ``field``: the obstacle
-    fields of :mod:`swarmpc.framework.generator`, N UAVs and M obstacles, 30 s) flown by each
+    Seeded courses of each family (:mod:`swarmpc.framework.io.courses`; ``field``: the obstacle
+    fields of :mod:`swarmpc.framework.io.generator`, N UAVs and M obstacles, 30 s) flown by each
     solver in closed loop, written as result directories and certified with
-    :func:`swarmpc.framework.verify.verify_result`; a seed whose course the generator cannot
-    place is excluded and listed (``--seeds N`` flies the first N seeds it accepts). Per
+    :func:`swarmpc.framework.analysis.verify.verify_result`; a seed whose course the generator
+    cannot place is excluded and listed (``--seeds N`` flies the first N seeds it accepts). Per
     family and solver: runs, certified runs, collisions, separation violations, protection-zone
     intrusions, Table 5 violations, formation regained (and the median time to regain), and
     the failing seeds with the first failing check (``safety.json``, ``safety.csv``,
@@ -42,16 +42,16 @@ from pathlib import Path
 from typing import Any
 
 from swarmpc.cli import main as swarmpc_main
-from swarmpc.framework.courses import MAX_COURSE_UAVS, CourseParams, course_table
-from swarmpc.framework.courses.layout import check_count
-from swarmpc.framework.errors import ConfigurationError, PluginError
-from swarmpc.framework.faults import FaultSettings
-from swarmpc.framework.generator import MAX_OBSTACLES, GeneratorParams, generate_scenario
-from swarmpc.framework.metrics import run_metrics
-from swarmpc.framework.results import atomic_write, json_ready, read_summary, write_results
-from swarmpc.framework.scenario import load_scenario, scenario_from_table
-from swarmpc.framework.simulator import simulate
-from swarmpc.framework.verify import verify_result, write_certificate
+from swarmpc.framework.analysis.metrics import run_metrics
+from swarmpc.framework.analysis.results import atomic_write, json_ready, read_summary, write_results
+from swarmpc.framework.analysis.verify import verify_result, write_certificate
+from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.core.errors import ConfigurationError, PluginError
+from swarmpc.framework.io.courses import MAX_COURSE_UAVS, CourseParams, course_table
+from swarmpc.framework.io.courses.layout import check_count
+from swarmpc.framework.io.generator import MAX_OBSTACLES, GeneratorParams, generate_scenario
+from swarmpc.framework.io.scenario import load_scenario, scenario_from_table
+from swarmpc.framework.mission.faults import FaultSettings
 from swarmpc.validation.executors import SerialExecutor
 from swarmpc.validation.report import csv_text, md_table
 
@@ -178,7 +178,7 @@ def _write(path: Path, text: str | bytes) -> None:
 
 
 def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
-    """The margin rules of :mod:`swarmpc.framework.faults` with the scenario's numbers."""
+    """The margin rules of :mod:`swarmpc.framework.mission.faults` with the scenario's numbers."""
     f = getattr(scenario, "faults", None) or FaultSettings()
     model, dt = scenario.model, scenario.dt
     rule = dataclasses.replace(f, position_noise_m=0.0).margin_rule(model, dt)
@@ -602,7 +602,7 @@ def accepted_seeds(case: SafetyCase, n: int, first: int = 0) -> tuple[list[int],
 
 
 def _certificate_row(cert: Any) -> dict[str, Any]:
-    """The sweep's figures of a :class:`~swarmpc.framework.verify.Certificate`."""
+    """The sweep's figures of a :class:`~swarmpc.framework.analysis.verify.Certificate`."""
     checks = {c.name: c for c in cert.checks}
 
     def worst(name: str) -> float | str:
@@ -685,8 +685,8 @@ def _formation_row(summary: dict[str, Any], window_s: float = REGAIN_WINDOW_S) -
 
 def safety_task(case: SafetyCase | CourseFile, seed: int, solver: str, out: str) -> dict[str, Any]:
     """One course flown by ``solver``, written to ``out/runs/<family>/<solver>/seed-<seed>``
-    and certified with :func:`swarmpc.framework.verify.verify_result`; the row of the report
-    (a :class:`CourseFile`'s family is its file's stem, its seed the file's).
+    and certified with :func:`swarmpc.framework.analysis.verify.verify_result`; the row of the
+    report (a :class:`CourseFile`'s family is its file's stem, its seed the file's).
 
     A run that raises is recorded (``error``, not certified, first failed check ``error``)
     so that one failure does not lose the sweep.

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from swarmpc.framework.courses import generate_course_text
+from swarmpc.framework.io.courses import generate_course_text
 
 HERE = Path(__file__).resolve().parent
 HAND_WRITTEN = HERE.parent / "courses"

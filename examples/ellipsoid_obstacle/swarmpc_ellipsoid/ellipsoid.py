@@ -7,7 +7,7 @@ that is wider than it is tall.
 Signed distance: a conservative bound, not the exact distance
 ----------------------------------------------------------------
 The exact distance from a point to an ellipsoid is the root of a sixth-degree polynomial; it
-has no closed form that could be written once over :mod:`swarmpc.framework.mathops` and
+has no closed form that could be written once over :mod:`swarmpc.framework.core.mathops` and
 differentiated by CasADi. :meth:`Ellipsoid.sdf` is instead
 
     g(p) = m (k(p) - 1),   k(p) = |((x - x_c) / a, (y - y_c) / b, (z - z_c) / c)|,
@@ -40,9 +40,9 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-from swarmpc.framework.geometry import NORM_EPS2, ball_avoidance, ray_foot, velocity_vector
-from swarmpc.framework.mathops import sqrt
-from swarmpc.framework.protocols import Activation, Obstacle
+from swarmpc.framework.core.geometry import NORM_EPS2, ball_avoidance, ray_foot, velocity_vector
+from swarmpc.framework.core.mathops import sqrt
+from swarmpc.framework.core.protocols import Activation, Obstacle
 from swarmpc.obstacles._common import Key, KeyTable
 
 
@@ -126,7 +126,7 @@ class Ellipsoid(KeyTable, Obstacle):
             UAV state ``[x, y, v, psi, z, lambda]`` (m, m, m/s, rad, m, m/s) of the
             semi-decoupled model.
         settings
-            :class:`swarmpc.framework.settings.MPCSettings`.
+            :class:`swarmpc.framework.core.settings.MPCSettings`.
         """
         x, y, v, psi, z, lam = (float(s) for s in state[:6])
         p = np.array([x, y, z])
@@ -143,7 +143,7 @@ class Ellipsoid(KeyTable, Obstacle):
     def fcl_geometry(self) -> tuple[Any, np.ndarray]:
         """``fcl.Ellipsoid(a, b, c)`` at the centre (FCL's distance to it is GJK's: about
         1e-7 m off outside; its penetration depth inside is not the depth)."""
-        from swarmpc.framework.lazy import require
+        from swarmpc.framework.core.lazy import require
 
         fcl = require("fcl")
         return fcl.Ellipsoid(self.a, self.b, self.c), np.array([self.x, self.y, self.z])

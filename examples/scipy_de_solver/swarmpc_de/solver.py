@@ -1,7 +1,7 @@
 """scipy's differential evolution as a swarmpc solver (registered as ``"scipy_de"``).
 
 The search runs in swarmpc's normalised coordinates: ``z`` in [0, 1]^n_free, which
-:meth:`MPCProblem.decode <swarmpc.framework.problem.MPCProblem.decode>` maps into the
+:meth:`MPCProblem.decode <swarmpc.framework.core.problem.MPCProblem.decode>` maps into the
 state-dependent admissible control box, so every candidate scipy proposes respects the
 control bounds. The objective is the penalised cost ``F(z) = J + penalty * violation`` of the
 problem's shared definition (J of eqs. 21-22, the violation summed over the hard-constraint
@@ -11,7 +11,7 @@ rows), evaluated by the problem's compiled member evaluator
 hands over once per generation.
 
 The answer is the best candidate by Deb's feasibility rules
-(:func:`swarmpc.framework.problem.deb_better`) over *every* evaluated candidate, the seeded
+(:func:`swarmpc.framework.core.problem.deb_better`) over *every* evaluated candidate, the seeded
 warm start and hold plan included; its cost, violation and feasibility are recomputed by
 :meth:`MPCProblem.evaluate` before they are returned.
 """
@@ -26,9 +26,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 from scipy.optimize import differential_evolution
-from swarmpc.framework.errors import ConfigurationError
-from swarmpc.framework.problem import deb_better
-from swarmpc.framework.protocols import Solver, SolveResult
+from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.problem import deb_better
+from swarmpc.framework.core.protocols import Solver, SolveResult
 
 #: scipy's mutation strategies (``differential_evolution(strategy=...)``)
 STRATEGIES = (
@@ -69,7 +69,7 @@ class PenalisedObjective:
     Parameters
     ----------
     problem
-        The :class:`~swarmpc.framework.problem.MPCProblem`.
+        The :class:`~swarmpc.framework.core.problem.MPCProblem`.
     penalty
         Weight of the violation in F.
     """
@@ -229,7 +229,7 @@ class DifferentialEvolutionSolver(Solver):
         Parameters
         ----------
         problem
-            The :class:`~swarmpc.framework.problem.MPCProblem`.
+            The :class:`~swarmpc.framework.core.problem.MPCProblem`.
         warm_start
             Full control sequence (N_m, n_u) to seed, or None.
         rng

@@ -1,0 +1,33 @@
+"""Lazy import of heavy optional dependencies with a message naming the missing package."""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from swarmpc.framework.core.errors import MissingDependencyError
+
+#: import name -> (pip package name, what needs it)
+_PACKAGES = {
+    "casadi": ("casadi", "the IPOPT solver and the symbolic problem"),
+    "fcl": ("python-fcl", "exact geometric checks (FCL collision objects)"),
+    "numba": ("numba", "the compiled numeric problem and the population solvers"),
+    "matplotlib": ("matplotlib", "figures"),
+}
+
+
+def require(module: str) -> ModuleType:
+    """Import ``module`` or raise :class:`MissingDependencyError` naming the pip package.
+
+    Parameters
+    ----------
+    module
+        Import name, e.g. ``"casadi"`` or ``"fcl"``.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        pip_name, what = _PACKAGES.get(module, (module, "this feature"))
+        raise MissingDependencyError(
+            f"{what} needs the package '{pip_name}', which is not installed: pip install {pip_name}"
+        ) from exc
