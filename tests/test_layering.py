@@ -1,8 +1,10 @@
 """The package's layering, read from its source: module-level imports form no cycle, the core
 (the problem definition and the plugin contracts) imports nothing above it, the built-in
-plugins (models, obstacles, solvers) import only the core and each other, and an import
-inside a function is one of the heavy dependencies or says why it is deferred (README,
-"Layering and imports")."""
+plugins (models, obstacles, solvers) import only the core and each other, a room of the
+framework imports no room above it (:data:`ROOM_ORDER`) and none of the application, the
+package imports by the rooms' paths (never the old flat ones), and an import inside a function
+is one of the heavy dependencies or says why it is deferred (README, "Layering and
+imports")."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import ast
 from pathlib import Path
 
 import swarmpc
-from swarmpc.framework import ROOMS
+from swarmpc.framework import ALIASES, ROOMS
 
 ROOT = Path(swarmpc.__file__).parent
 #: the problem definition and the plugin contracts: what every plugin may import (the modules
@@ -20,6 +22,13 @@ CORE = {f"swarmpc.framework.core.{name}" for name in ROOMS["core"]} | {
     "swarmpc.framework",
     "swarmpc.framework.core",
 }
+#: the rooms of ``swarmpc.framework``, lowest first: a room imports, at module level, only its
+#: own modules and those of the rooms before it. The built-in plugins (:data:`PLUGINS`) sit
+#: between the core and the mission (they import only the core), the application
+#: (:data:`APPLICATION`) above every room
+ROOM_ORDER = ("core", "mission", "control", "io", "analysis", "plugins")
+#: the command line and the validation campaigns: no framework module imports them
+APPLICATION = ("swarmpc.__main__", "swarmpc.cli", "swarmpc.commands", "swarmpc.validation")
 PLUGINS = ("swarmpc.models", "swarmpc.obstacles", "swarmpc.solvers")
 #: third-party packages slow to import or optional at import: imported inside the function
 #: that needs them (README, "Layering and imports"); any other import inside a function
@@ -39,6 +48,16 @@ HEAVY = {
 }
 
 
+def imported(node: ast.AST) -> list[str]:
+    """The names an absolute import statement can bind a module to (``from a import b``: ``a``
+    and ``a.b``); [] for any other node."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+        return [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+    return []
+
+
 def module_imports() -> dict[str, set[str]]:
     """Module -> the swarmpc modules it imports at module level (not inside functions, where
     an import is deferred on purpose: a heavy dependency, or an import cycle)."""
@@ -50,13 +69,7 @@ def module_imports() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {name: set() for name in names}
     for name, path in names.items():
         for node in ast.parse(path.read_text(encoding="utf-8")).body:
-            if isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                targets = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
-            else:
-                continue
-            graph[name] |= {t for t in targets if t in names and t != name}
+            graph[name] |= {t for t in imported(node) if t in names and t != name}
     return graph
 
 
@@ -88,6 +101,75 @@ def test_the_core_imports_nothing_above_it():
     graph = module_imports()
     for name in sorted(CORE):
         assert graph[name] <= CORE, (name, sorted(graph[name] - CORE))
+
+
+def room(module: str) -> str | None:
+    """The room of a module of ``swarmpc.framework`` (None: not in a room)."""
+    parts = module.split(".")
+    if parts[:2] == ["swarmpc", "framework"] and len(parts) > 2 and parts[2] in ROOM_ORDER:
+        return parts[2]
+    return None
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """(module, import) of every module-level import of a room's module from a room above it,
+    or from the application."""
+    bad = []
+    for name, targets in sorted(graph.items()):
+        if (here := room(name)) is None:
+            continue
+        for t in sorted(targets):
+            there = room(t)
+            if t.startswith(APPLICATION) or (
+                there is not None and ROOM_ORDER.index(there) > ROOM_ORDER.index(here)
+            ):
+                bad.append((name, t))
+    return bad
+
+
+def test_the_rooms_are_the_subpackages_of_the_framework():
+    assert tuple(ROOMS) == ROOM_ORDER
+    framework = ROOT / "framework"
+    on_disk = {
+        p.name: sorted(
+            q.stem
+            for q in p.iterdir()
+            if q.name != "__init__.py" and (q.suffix == ".py" or (q / "__init__.py").is_file())
+        )
+        for p in framework.iterdir()
+        if (p / "__init__.py").is_file()
+    }
+    assert on_disk == {name: sorted(mods) for name, mods in ROOMS.items()}
+    assert [p.name for p in framework.glob("*.py")] == ["__init__.py"]
+
+
+def test_a_room_imports_no_room_above_it():
+    graph = module_imports()
+    assert upward_imports(graph) == []
+    assert {room(n) for n in graph} >= set(ROOM_ORDER)  # the walk saw every room
+    # the check finds an upward import and an import of the application
+    fake = {
+        "swarmpc.framework.mission.m": {"swarmpc.framework.core.errors"},
+        "swarmpc.framework.control.c": {"swarmpc.framework.io.scenario"},
+        "swarmpc.framework.io.i": {"swarmpc.commands.run_cmd", "swarmpc.framework.io.s"},
+    }
+    assert upward_imports(fake) == [
+        ("swarmpc.framework.control.c", "swarmpc.framework.io.scenario"),
+        ("swarmpc.framework.io.i", "swarmpc.commands.run_cmd"),
+    ]
+
+
+def test_the_package_imports_no_old_flat_path():
+    """The old paths (``swarmpc.framework.scenario``) are for users; inside swarmpc an import
+    by an old path would hide from the checks above which room it reaches."""
+    old = {f"swarmpc.framework.{name}" for name in ALIASES}
+    bad = []
+    for path in sorted(ROOT.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            for t in imported(node):
+                if any(t == o or t.startswith(f"{o}.") for o in old):
+                    bad.append(f"{path.relative_to(ROOT.parent).as_posix()}:{node.lineno} {t}")
+    assert not bad, bad
 
 
 def test_the_builtin_plugins_import_only_the_core_and_each_other():
