@@ -342,8 +342,9 @@ class SwarmController:
         base = 2.0 * self.settings.protection_radius
         lower = self.settings.lower_priority_rows  # their newest plans: hard rows only
         mutual = lower and self.faults.mutual_margin == "closing"  # type: ignore[union-attr]
-        pos, vel = self.model.kinematics(seen)
-        horizon_s = self.settings.safety_horizon * self.dt
+        if mutual:  # the constant-velocity continuations of faults.closing_pair
+            pos, vel = self.model.kinematics(seen)
+            horizon_s = self.settings.safety_horizon * self.dt
         for i, rank in ranks.items():
             ch.deliver(k)
             nbs = []
