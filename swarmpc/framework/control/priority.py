@@ -69,12 +69,11 @@ def hold_order(
     ids = sorted(ranks, key=ranks.__getitem__)
     if radius <= 0 or set(previous) != set(ranks):
         return {u: r for r, u in enumerate(ids, start=1)}
-    pos = np.asarray(positions, dtype=float)
-    above: dict[int, set[int]] = {u: set() for u in ids}  # u -> the UAVs held above u
-    for a in ids:
-        for b in ids:
-            if previous[a] < previous[b] and np.linalg.norm(pos[a] - pos[b]) < radius:
-                above[b].add(a)
+    pos = np.asarray(positions, dtype=float)[ids]
+    prev = np.array([previous[u] for u in ids])
+    close = np.linalg.norm(pos[:, None] - pos[None], axis=-1) < radius  # (n, n), by ids order
+    held = close & (prev[:, None] < prev[None])  # [a, b]: a is held above b
+    above = {b: {ids[a] for a in np.flatnonzero(held[:, q])} for q, b in enumerate(ids)}
     order: list[int] = []
     placed: set[int] = set()
     while len(order) < len(ids):
