@@ -4,9 +4,10 @@ Fault sweep (``swarmpc validate --faults``)
     The scenario (default: the paper's) flown with ``packet_loss`` in ``losses``,
     ``delay_steps`` in ``delays`` and ``position_noise_m`` in ``noises`` (every combination;
     the other ``[faults]`` keys, e.g. the margins, are the scenario's;
-    :mod:`swarmpc.framework.mission.faults`), one run per cell: min separation, separation
-    violations (pairs closer than 2 R^p), collisions (samples inside an obstacle), Table 5
-    violations, all on the true states, the formation error (mean and final, horizontal)
+    :mod:`swarmpc.framework.mission.faults`), one run per cell: min separation and
+    separation violations (pairs closer than 2 R^p) at the samples and along the steps,
+    collisions (steps whose segment enters an obstacle), Table 5 violations, all on the
+    true states, the formation error (mean and final, horizontal)
     and the steps without a plan that holds every hard row, against loss rate, delay and
     noise, with a figure.
 
@@ -177,10 +178,6 @@ def fault_sweep(
 
 
 # --------------------------------------------------------------------------- reports
-def _write(path: Path, text: str | bytes) -> None:
-    atomic_write(path, text)
-
-
 def _margin_lines(scenario: Any, noises: Sequence[float]) -> list[str]:
     """The margin rules of :mod:`swarmpc.framework.mission.faults` with the scenario's numbers."""
     f = getattr(scenario, "faults", None) or FaultSettings()
@@ -279,7 +276,7 @@ def write_fault_report(
         The scenario swept; when given, the report lists its margin rules and numbers.
     """
     out.mkdir(parents=True, exist_ok=True)
-    _write(out / "faults.csv", csv_text(FAULT_COLUMNS, rows))
+    atomic_write(out / "faults.csv", csv_text(FAULT_COLUMNS, rows))
     _fault_figure(rows, out / "faults.png", rp)
     ok = [
         r
@@ -338,7 +335,7 @@ def write_fault_report(
     ]
     if scenario is not None:
         body += _margin_lines(scenario, noises)
-    _write(out / "faults.md", "\n".join(body))
+    atomic_write(out / "faults.md", "\n".join(body))
     return out / "faults.md"
 
 
@@ -942,8 +939,8 @@ def write_safety_report(
     ``safety.md`` in ``out``; returns the JSON document."""
     out.mkdir(parents=True, exist_ok=True)
     doc = summarise_safety(rows, excluded, {"command": command, **(meta or {})})
-    _write(out / "safety.csv", csv_text(SAFETY_COLUMNS, rows))
-    _write(out / "safety.json", json.dumps(json_ready(doc), indent=2) + "\n")
+    atomic_write(out / "safety.csv", csv_text(SAFETY_COLUMNS, rows))
+    atomic_write(out / "safety.json", json.dumps(json_ready(doc), indent=2) + "\n")
     refused = {f: v["excluded_seeds"] for f, v in doc["families"].items() if v["excluded_seeds"]}
     courses = doc.get("courses") or {}
     if courses:
@@ -999,7 +996,7 @@ def write_safety_report(
         body += ["Runs that raised:", ""]
         body += [f"- {r['family']} seed {r['seed']} {r['solver']}: {r['error']}" for r in errors]
         body.append("")
-    _write(out / "safety.md", "\n".join(body))
+    atomic_write(out / "safety.md", "\n".join(body))
     return doc
 
 

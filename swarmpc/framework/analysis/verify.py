@@ -957,7 +957,7 @@ def check_separation_continuous(scenario: Any, fl: _Flight) -> Check:
     near = np.argwhere(dmin < need)  # broad phase: a contact needs dmin < 2 R^p
     hit = _pair_ccd_contacts(require("fcl"), fl, need, near)
     ccd = int(np.sum(hit))
-    must = bad[near[:, 0], near[:, 1]] if len(near) else np.zeros(0, dtype=bool)
+    must = bad[near[:, 0], near[:, 1]]
     touches = int(np.sum(hit & ~must))  # FCL contacts within the tolerance
     summary = (
         f"min {worst:.3f} m (2 R^p = {need:g} m){_at(where)}; {n_bad} below 2 R^p "

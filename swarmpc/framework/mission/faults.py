@@ -516,21 +516,19 @@ class Channel:
         ``launch``: the pre-flight exchange of ``launch_exchange`` (no loss, no delay; not
         counted in :attr:`sent` / :attr:`lost`)."""
         if launch:
-            for r in range(self.n_uav):
-                if r != sender:
-                    msg = _Message(k, k, np.array(positions, dtype=float))
-                    self._pending.append((r, sender, msg))
-            return
-        lost = self.rng(k, 2 + sender).random(self.n_uav) < self.faults.packet_loss
+            lost, arrives = np.zeros(self.n_uav, dtype=bool), k
+        else:
+            lost = self.rng(k, 2 + sender).random(self.n_uav) < self.faults.packet_loss
+            arrives = k + self.faults.delay_steps
         for r in range(self.n_uav):
             if r == sender:
                 continue
-            self.sent += 1
-            if lost[r]:
-                self.lost += 1
-                continue
-            msg = _Message(k, k + self.faults.delay_steps, np.array(positions, dtype=float))
-            self._pending.append((r, sender, msg))
+            if not launch:
+                self.sent += 1
+                self.lost += int(lost[r])
+            if not lost[r]:
+                msg = _Message(k, arrives, np.array(positions, dtype=float))
+                self._pending.append((r, sender, msg))
 
     def deliver(self, k: int) -> None:
         """Move the messages that have arrived by sample ``k`` into the mailboxes."""
