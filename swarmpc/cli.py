@@ -159,7 +159,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--first-seed", type=int, default=None, help="first seed tried per family (>= 0; 0)"
     )
     sa.add_argument("--solvers", default="apcmpio,ipopt", help="comma-separated solver names")
-    sa.add_argument("--uavs", type=int, default=None, help="UAVs per course (1..200; 6)")
+    sa.add_argument(
+        "--uavs",
+        default=None,
+        help="UAVs per course (1..200; 6), or a comma-separated list (6,12): each family "
+        "flown with each count",
+    )
     sa.add_argument(
         "--obstacles", type=int, default=None, help="family field: obstacles per field (6)"
     )
@@ -176,6 +181,12 @@ def build_parser() -> argparse.ArgumentParser:
     sa.add_argument("--workers", type=int, default=None, help="local worker processes (>= 1)")
     sa.add_argument("--scheduler", default=None, help="Dask scheduler address, or 'local'")
     sa.add_argument("--out", default="validation/safety", help="report directory")
+    sa.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the runs already journalled in --out (same code and options) and fly "
+        "only the missing ones",
+    )
     sa.add_argument("--quiet", action="store_true", help="no progress output")
 
     ca = sub.add_parser("cache", help="the disk cache of compiled kernels: info, clear")

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 
 import pytest
 
 from swarmpc.cli import main
+from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.validation import sweeps
 from swarmpc.validation.sweeps import (
     SAFETY_COLUMNS,
@@ -342,6 +344,8 @@ def test_accepted_seeds_skip_refused_courses():
         (["--seeds", "0"], "--seeds: must be an integer >= 1, got 0"),
         (["--duration", "3.2"], "--duration: must be a multiple of dt_s=0.5 s, got 3.2"),
         (["--uavs", "0"], "--uavs: must be an integer in [1, 200], got 0"),
+        (["--uavs", "6,x"], "--uavs: must be a UAV count or a comma-separated list of them"),
+        (["--uavs", "6,300"], "--uavs: must be an integer in [1, 200], got 300"),
         (["--obstacles", "3"], "--obstacles: applies to the family 'field' only"),
         (["--workers", "0"], "--workers: must be an integer >= 1, got 0"),
         (
@@ -450,3 +454,83 @@ def test_set_changes_every_course_and_is_quoted_in_the_report(tmp_path):
     # the seeded families take the same overrides
     case = SafetyCase("forest", 2, 3.0, overrides=("mpc.coordination=synchronous",))
     assert case.scenario(accepted_seeds(case, 1)[0][0]).mpc.coordination == "synchronous"
+
+
+def test_resume_flies_only_the_missing_runs_and_reports_the_same(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out"
+    base = ["sweep", "safety", "--families", "forest", "--solvers", "apcmpio", "--uavs", "2",
+            "--duration", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    flown: list[tuple[str, int, str]] = []
+    task = sweeps.safety_task
+
+    def counting(case, seed, solver, where):
+        flown.append((case.name, seed, solver))
+        return task(case, seed, solver, where)
+
+    monkeypatch.setattr(sweeps, "safety_task", counting)
+    assert main([*base, "--seeds", "1"]) == 0
+    assert flown == [("forest", 0, "apcmpio")]
+    first = json.loads((out / "safety.json").read_text(encoding="utf-8"))
+    # extended to two seeds: only the second is flown, the first is read back
+    assert main([*base, "--seeds", "2", "--resume"]) == 0
+    assert flown == [("forest", 0, "apcmpio"), ("forest", 1, "apcmpio")]
+    doc = json.loads((out / "safety.json").read_text(encoding="utf-8"))
+    assert doc["runs_resumed"] == 1 and doc["families"]["forest"]["seeds"] == [0, 1]
+    # nothing missing: nothing flown, and the report of the two seeds is the same
+    assert main([*base, "--seeds", "2", "--resume"]) == 0
+    assert len(flown) == 2
+    again = json.loads((out / "safety.json").read_text(encoding="utf-8"))
+    assert again["runs_resumed"] == 2
+    for key in ("solvers", "families", "command"):
+        assert again[key] == doc[key]
+    assert first["families"]["forest"]["solvers"]["apcmpio"]["runs"] == 1
+    # without --resume the journal starts again: the run is flown anew
+    assert main([*base, "--seeds", "1"]) == 0
+    assert len(flown) == 3
+    lines = (out / "runs.jsonl").read_text(encoding="utf-8").splitlines()
+    assert len(lines) == 2 and "journal" in json.loads(lines[0])
+
+
+def test_resume_refuses_a_journal_of_other_options(tmp_path, capsys):
+    out = tmp_path / "out"
+    base = ["sweep", "safety", "--families", "forest", "--seeds", "1", "--solvers", "apcmpio",
+            "--uavs", "2", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main([*base, "--duration", "1"]) == 0
+    capsys.readouterr()
+    assert main([*base, "--duration", "2", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("swarmpc: error: --resume: ")
+    assert "differs in duration_s" in err and err.count("\n") == 1
+
+
+def test_journal_drops_a_truncated_last_line_and_refuses_damage(tmp_path):
+    from swarmpc.validation.journal import Journal
+
+    path = tmp_path / "j.jsonl"
+    j = Journal(path, sweeps.journal_key, {"code": "x"}, resume=False)
+    stored = j.add({"family": "forest", "seed": 3, "solver": "pio", "min_clearance_m": math.inf})
+    assert stored["min_clearance_m"] is None  # as it reads back
+    with path.open("a", encoding="utf-8") as fh:
+        fh.write('{"family": "forest", "se')  # a campaign killed mid-write
+    back = Journal(path, sweeps.journal_key, {"code": "x"})
+    assert ("forest", 3, "pio") in back and len(back) == 1
+    assert path.read_text(encoding="utf-8").count("\n") == 2  # the torn line is gone
+    path.write_text('{"journal": {"code": "x"}}\nnot json\n{}\n', encoding="utf-8")
+    with pytest.raises(ConfigurationError, match="line 2 is not JSON"):
+        Journal(path, sweeps.journal_key, {"code": "x"})
+    Journal(path, sweeps.journal_key, {"code": "x"}, resume=False)
+    with pytest.raises(ConfigurationError, match="differs in code"):
+        Journal(path, sweeps.journal_key, {"code": "y"}, resume=True)
+
+
+def test_several_swarm_sizes_label_each_family(tmp_path):
+    out = tmp_path / "out"
+    argv = ["sweep", "safety", "--families", "forest", "--seeds", "1", "--solvers", "apcmpio",
+            "--uavs", "2,3", "--duration", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads((out / "safety.json").read_text(encoding="utf-8"))
+    assert list(doc["families"]) == ["forest-2uav", "forest-3uav"] and doc["n_uav"] == [2, 3]
+    for n in (2, 3):
+        run = out / "runs" / f"forest-{n}uav" / "apcmpio" / "seed-0"
+        assert json.loads((run / "summary.json").read_text(encoding="utf-8"))["n_uav"] == n
+    assert "--uavs 2,3" in doc["command"]

@@ -9,6 +9,15 @@ closed loop, writes each run as a result directory under ``DIR/runs`` and certif
 ``safety.csv`` and ``safety.md`` (:func:`swarmpc.validation.sweeps.write_safety_report`) and
 the summary table is printed. The runs are tasks on the executor of
 :func:`swarmpc.validation.executors.make_executor` (``--workers``, ``--scheduler``).
+``--uavs 6,12`` flies every family with each swarm size (the report's rows and ``runs/``
+are then named ``<family>-<n>uav``).
+
+Every finished run is journalled in ``DIR/runs.jsonl`` as it lands
+(:class:`swarmpc.validation.journal.Journal`); ``--resume`` keeps the runs already there and
+flies only the missing ones (a long sweep can be stopped and resumed, or extended with more
+seeds, families or solvers). The journal's header holds the hash of the package's code and
+the options a run depends on; a journal written by other code or options is refused (exit 2).
+Without ``--resume`` a new journal replaces the old one.
 
 ``swarmpc sweep safety --courses PATH[,PATH...] --solvers apcmpio,ipopt --workers 2 --out DIR
 [--duration S]`` flies hand-written courses instead: each PATH is a scenario TOML file or a
@@ -28,6 +37,7 @@ not know, a course file that is missing or does not load) raise ``ConfigurationE
 from __future__ import annotations
 
 import argparse
+import hashlib
 import shlex
 import sys
 import time
@@ -35,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmpc.commands.validate_cmd import solver_names
+from swarmpc.framework.core.compile_cache import package_hash
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.validation.executors import (
     SerialExecutor,
@@ -43,12 +54,14 @@ from swarmpc.validation.executors import (
     inherits_parent_state,
     make_executor,
 )
+from swarmpc.validation.journal import Journal
 from swarmpc.validation.sweeps import (
     SAFETY_FAMILIES,
     SafetyCase,
     accepted_seeds,
     course_files,
     describe_courses,
+    journal_key,
     prime_workers,
     safety_sweep,
     safety_table,
@@ -60,6 +73,8 @@ DEFAULT_FAMILIES = "forest,walls,urban,movers"
 #: ``--seeds`` and ``--uavs`` when not given
 DEFAULT_SEEDS = 10
 DEFAULT_UAVS = 6
+#: the journal of the finished runs in ``--out`` (``--resume`` reads it back)
+JOURNAL_NAME = "runs.jsonl"
 #: options of the seeded families that a sweep of course files refuses
 _FAMILY_ONLY = (
     ("families", "--families"),
@@ -95,6 +110,23 @@ def _first_seed(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
         raise ConfigurationError(f"must be an integer >= 0, got {value!r}", "--first-seed")
     return value
+
+
+def _uavs(value: Any) -> list[int]:
+    """The ``--uavs`` list (``6`` or ``6,12``; order kept, duplicates dropped); each count is
+    checked against the family by :meth:`~swarmpc.validation.sweeps.SafetyCase.check`."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return [value]
+    counts: list[int] = []
+    for part in str(value).split(","):
+        try:
+            counts.append(int(part.strip()))
+        except ValueError:
+            raise ConfigurationError(
+                f"must be a UAV count or a comma-separated list of them (e.g. 6,12), got {value!r}",
+                "--uavs",
+            ) from None
+    return list(dict.fromkeys(counts))
 
 
 def _given(args: argparse.Namespace, name: str) -> Any:
@@ -183,16 +215,42 @@ def _family_cases(args: argparse.Namespace) -> tuple[list[Any], dict[str, int]]:
     first_given = _given(args, "first_seed")
     first_seed = _first_seed(0 if first_given is None else first_given)
     uavs = _given(args, "uavs")
-    n_uav = DEFAULT_UAVS if uavs is None else uavs
+    counts = _uavs(DEFAULT_UAVS if uavs is None else uavs)
     obstacles = _given(args, "obstacles")
     if obstacles is not None and "field" not in families:
         raise ConfigurationError("applies to the family 'field' only", "--obstacles")
     overrides = tuple(_given(args, "set") or ())
     n_obs = 6 if obstacles is None else obstacles
-    cases = [SafetyCase(f, n_uav, args.duration, n_obs, overrides) for f in families]
+    cases = [
+        SafetyCase(f, n, args.duration, n_obs, overrides, f"{f}-{n}uav" if len(counts) > 1 else "")
+        for f in families
+        for n in counts
+    ]
     for case in cases:
         case.check()
+    n_uav: int | list[int] = counts[0] if len(counts) == 1 else counts
     return cases, {"n_seeds": n_seeds, "first_seed": first_seed, "n_uav": n_uav}
+
+
+def journal_header(
+    args: argparse.Namespace, cases: list[Any], n_uav: int | list[int] | None
+) -> dict[str, Any]:
+    """What every row of a sweep depends on besides its (course, seed, solver): the code
+    (:func:`~swarmpc.framework.core.compile_cache.package_hash`), the swarm sizes, the
+    duration, the obstacles of a field, the ``--set`` overrides and, for course files, each
+    file's content. A journal with another header is refused by ``--resume``."""
+    header: dict[str, Any] = {
+        "code": package_hash(),
+        "uavs": n_uav,
+        "duration_s": args.duration,
+        "obstacles": _given(args, "obstacles"),
+        "set": list(_given(args, "set") or ()),
+    }
+    if _given(args, "courses") is not None:
+        header["courses"] = {
+            c.name: hashlib.sha256(Path(c.path).read_bytes()).hexdigest() for c in cases
+        }
+    return header
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -203,7 +261,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     args
         ``sweep_command`` (``"safety"``), ``families``, ``courses``, ``seeds``,
         ``first_seed``, ``solvers``, ``uavs``, ``obstacles``, ``duration``, ``workers``,
-        ``scheduler``, ``out``, ``quiet`` (None: the option was not given).
+        ``scheduler``, ``out``, ``resume``, ``quiet`` (None: the option was not given).
     """
     if getattr(args, "sweep_command", None) != "safety":
         raise ConfigurationError(
@@ -230,15 +288,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         what = f"{len(cases)} course files"
     else:
         for case in cases:
-            seeds[case.family], excluded[case.family] = accepted_seeds(
+            seeds[case.name], excluded[case.name] = accepted_seeds(
                 case, opts["n_seeds"], opts["first_seed"]
             )
-            case.scenario(seeds[case.family][0])  # a kind the loader does not know: exit 2 now
-        what = f"{', '.join(c.family for c in cases)} x {opts['n_seeds']} seeds"
+            case.scenario(seeds[case.name][0])  # a kind the loader does not know: exit 2 now
+        what = f"{', '.join(c.name for c in cases)} x {opts['n_seeds']} seeds"
     total = sum(len(v) for v in seeds.values()) * len(names)
     where = describe(args.workers, args.scheduler)
+    resume = bool(_given(args, "resume"))
+    header = journal_header(args, cases, None if with_courses else opts["n_uav"])
+    journal = Journal(out / JOURNAL_NAME, journal_key, header, resume=resume)
+    tasks = [(c.name, s, n) for c in cases for s in seeds[c.name] for n in names]
+    reused = sum(1 for t in tasks if t in journal)
     _say(args.quiet, t0, f"{total} runs: {what} x {', '.join(names)} ({where})")
-    done = [0]
+    if resume:
+        _say(args.quiet, t0, f"{reused} of them already in {journal.path}: not flown again")
+    done = [reused]
 
     def tick(row: dict[str, Any]) -> None:
         done[0] += 1
@@ -250,10 +315,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
 
     with make_executor(args.workers, args.scheduler) as ex:
-        if inherits_parent_state(ex) and not isinstance(ex, SerialExecutor):
+        if reused < total and inherits_parent_state(ex) and not isinstance(ex, SerialExecutor):
             _say(args.quiet, t0, "compiling the kernels and solvers once before the workers fork")
             prime_workers(cases, seeds, names)
-        rows = safety_sweep(cases, seeds, names, out, executor=ex, on_done=tick)
+        rows = safety_sweep(cases, seeds, names, out, executor=ex, on_done=tick, journal=journal)
     if with_courses:
         meta: dict[str, Any] = {"courses": courses, "duration_s": args.duration}
     else:
@@ -263,6 +328,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             "seeds_per_family": opts["n_seeds"],
         }
     meta.update(executor=where, wall_time_s=time.perf_counter() - t0)
+    meta.update(runs_resumed=reused, code=header["code"])
     doc = write_safety_report(rows, out, command_line(args, out), excluded, meta)
     _print_table(doc)
     print(f"safety report: {out / 'safety.md'} ({meta['wall_time_s']:.0f} s)")

@@ -38,7 +38,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, Future
+from concurrent.futures import Executor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,7 @@ from swarmpc.framework.io.generator import MAX_OBSTACLES, GeneratorParams, gener
 from swarmpc.framework.io.scenario import load_scenario, scenario_from_table
 from swarmpc.framework.mission.faults import FaultSettings
 from swarmpc.validation.executors import SerialExecutor
+from swarmpc.validation.journal import Journal
 from swarmpc.validation.report import csv_text, md_table
 
 LOSSES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
@@ -393,6 +394,9 @@ class SafetyCase:
         Obstacles of a ``field`` (the other families place their own).
     overrides
         ``--set`` overrides (``"mpc.coordination=synchronous"``) applied to every course.
+    label
+        The name of the courses in the report and in ``runs/`` (:attr:`name`); empty: the
+        family (a sweep over several swarm sizes labels each, e.g. ``forest-12uav``).
     """
 
     family: str
@@ -400,6 +404,12 @@ class SafetyCase:
     duration_s: float | None = None
     n_obstacles: int = 6
     overrides: tuple[str, ...] = ()
+    label: str = ""
+
+    @property
+    def name(self) -> str:
+        """The courses' name in the report: :attr:`label`, else the family."""
+        return self.label or self.family
 
     def check(self) -> None:
         """Refuse a bad family, swarm size or duration (ConfigurationError naming the option)
@@ -466,6 +476,12 @@ class CourseFile:
     def family(self) -> str:
         """The name of the course in the report: the file's stem."""
         return Path(self.path).stem
+
+    @property
+    def name(self) -> str:
+        """The name of the course in the report (:attr:`family`, as for a
+        :class:`SafetyCase`)."""
+        return self.family
 
     def _load(self, duration: bool) -> Any:
         overrides = list(self.overrides)
@@ -692,17 +708,18 @@ def _formation_row(summary: dict[str, Any], window_s: float = REGAIN_WINDOW_S) -
 
 
 def safety_task(case: SafetyCase | CourseFile, seed: int, solver: str, out: str) -> dict[str, Any]:
-    """One course flown by ``solver``, written to ``out/runs/<family>/<solver>/seed-<seed>``
+    """One course flown by ``solver``, written to ``out/runs/<name>/<solver>/seed-<seed>``
     and certified with :func:`swarmpc.framework.analysis.verify.verify_result`; the row of the
-    report (a :class:`CourseFile`'s family is its file's stem, its seed the file's).
+    report, whose ``family`` is the case's name (a :class:`CourseFile`'s is its file's stem,
+    its seed the file's).
 
     A run that raises is recorded (``error``, not certified, first failed check ``error``)
     so that one failure does not lose the sweep.
     """
     t0 = time.perf_counter()
-    directory = Path(out) / "runs" / case.family / solver / f"seed-{seed}"
+    directory = Path(out) / "runs" / case.name / solver / f"seed-{seed}"
     row: dict[str, Any] = {
-        "family": case.family,
+        "family": case.name,
         "seed": seed,
         "solver": solver,
         "directory": str(directory),
@@ -740,7 +757,7 @@ def prime_workers(
 
     seen: set[tuple[str, ...]] = set()
     for case in cases:
-        scenario = case.scenario(seeds[case.family][0])
+        scenario = case.scenario(seeds[case.name][0])
         kinds = tuple(sorted({o.kind for o in scenario.obstacles}))
         if kinds in seen:
             continue
@@ -757,26 +774,42 @@ def safety_sweep(
     *,
     executor: Executor | None = None,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    journal: Journal | None = None,
 ) -> list[dict[str, Any]]:
-    """Rows of :func:`safety_task` for every (family, seed, solver), in that order.
+    """Rows of :func:`safety_task` for every (case, seed, solver), in that order.
 
-    ``seeds`` maps a family (a course file's stem) to its seeds; ``on_done`` is called with
-    each row as it completes (in completion order; the progress of the CLI).
+    ``seeds`` maps a case's name to its seeds. The runs are submitted seed-major (the first
+    seed of every case and solver, then the second...), so that a sweep stopped early has
+    flown every case about as often. ``on_done`` is called with each new row as it completes
+    (in completion order; the progress of the CLI). ``journal``: the rows already in it are
+    not flown again, and each new row is added to it as it lands (a sweep can be stopped and
+    resumed, :class:`~swarmpc.validation.journal.Journal`).
     """
     ex = executor if executor is not None else SerialExecutor()
-    tasks = [
-        (c, int(s), name, str(out)) for c in cases for s in seeds[c.family] for name in solvers
-    ]
-
-    def notify(fut: Future) -> None:
-        if on_done is not None and not fut.cancelled() and fut.exception() is None:
-            on_done(fut.result())
-
+    order = [(c, int(s), name) for c in cases for s in seeds[c.name] for name in solvers]
+    rank = {c.name: {int(s): i for i, s in enumerate(seeds[c.name])} for c in cases}
+    todo = sorted(order, key=lambda t: rank[t[0].name][t[1]])  # stable: seed-major
+    rows: dict[tuple[str, int, str], dict[str, Any]] = {}
     futures = []
-    for task in tasks:
-        futures.append(ex.submit(safety_task, *task))
-        futures[-1].add_done_callback(notify)
-    return [f.result() for f in futures]
+    for case, seed, name in todo:
+        key = (case.name, seed, name)
+        if journal is not None and key in journal:
+            rows[key] = journal.get(key)  # type: ignore[assignment]
+        else:
+            futures.append(ex.submit(safety_task, case, seed, name, str(out)))
+    # in this thread, as each lands: a task that raised (not a flight that failed, which is
+    # a row) raises here, after the rows before it were journalled
+    for fut in as_completed(futures):
+        row = fut.result() if journal is None else journal.add(fut.result())
+        rows[journal_key(row)] = row
+        if on_done is not None:
+            on_done(row)
+    return [rows[(c.name, s, name)] for c, s, name in order]
+
+
+def journal_key(row: dict[str, Any]) -> tuple[str, int, str]:
+    """The task of a safety-sweep row: (case name, seed, solver)."""
+    return (str(row["family"]), int(row["seed"]), str(row["solver"]))
 
 
 def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, Any]:
