@@ -329,7 +329,7 @@ BOX_TABLE = {
         ({"z_min_m": 6.0}, "z_max_m", "must be > z_min_m = 6.0"),
         ({"z_min_m": -1.0}, "z_min_m", "must be >= 0"),
         ({"yaw_deg": math.nan}, "yaw_deg", "must be a finite number"),
-        ({"yaw_deg": "north"}, "yaw_deg", "must be a number"),
+        ({"yaw_deg": "north"}, "yaw_deg", "must be a finite number, got 'north' (a string)"),
         ({"height_m": 5.0}, "height_m", "unknown key"),
         ({"yaw": 5.0}, "yaw", "did you mean 'yaw_deg'?"),
     ],

@@ -278,7 +278,7 @@ def test_bound_is_one_lipschitz(module):
     [
         ({"semi_axis_x_m": -3.0}, "semi_axis_x_m", "must be > 0, got -3.0"),
         ({"semi_axis_z_m": 0.0}, "semi_axis_z_m", "must be > 0, got 0.0"),
-        ({"x_m": "ten"}, "x_m", "must be a number"),
+        ({"x_m": "ten"}, "x_m", "must be a finite number, got 'ten' (a string)"),
         ({"z_m": math.inf}, "z_m", "must be a finite number"),
         ({"radius_m": 5.0}, "radius_m", "unknown key"),
         ({"semi_axis_xm": 5.0}, "semi_axis_xm", "did you mean 'semi_axis_x_m'?"),

@@ -30,7 +30,10 @@ def _run(overrides, hook=None):
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("faults.packet_loss=1.5", "faults.packet_loss: must be a number in [0, 1], got 1.5"),
+        (
+            "faults.packet_loss=1.5",
+            "faults.packet_loss: must be a finite number in [0, 1], got 1.5",
+        ),
         ("faults.delay_steps=-1", "faults.delay_steps: must be an integer >= 0, got -1"),
         ("faults.position_noise_m=-0.1", "faults.position_noise_m: must be a finite number >= 0"),
         ("faults.delay_steps=30", "faults.delay_steps: must be below max_plan_age_steps (20)"),
@@ -39,7 +42,7 @@ def _run(overrides, hook=None):
         ("faults.stale_margin=-1", 'faults.stale_margin: must be "reachable", "none" or a'),
         ("faults.stale_margin_cap_m=-1", "faults.stale_margin_cap_m: must be a number >= 0"),
         ("faults.noise_bound_sigmas=0", "faults.noise_bound_sigmas: must be a finite number > 0"),
-        ("faults.margin_growth=grow", 'faults.margin_growth: must be "held" or "free"'),
+        ("faults.margin_growth=grow", "faults.margin_growth: must be one of 'held', 'free'"),
         ("faults.priority_hold_m=-1", "faults.priority_hold_m: must be a finite number >= 0"),
         ("faults.launch_exchange=1", "faults.launch_exchange: must be true or false, got 1"),
     ],

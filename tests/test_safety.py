@@ -286,4 +286,4 @@ def test_intrusion_floor_outside_its_range_names_the_key(bad):
     with pytest.raises(ConfigurationError) as exc:
         MPCSettings(intrusion_floor=bad)
     assert "mpc.intrusion_floor" in str(exc.value)
-    assert "[0, protection_radius = 2]" in str(exc.value)
+    assert "in [0, 2] (the upper bound is protection_radius = 2 m)" in str(exc.value)

@@ -471,7 +471,7 @@ def test_override_bad_keys():
 def test_override_bad_value_names_the_key():
     with pytest.raises(ConfigurationError) as info:
         load_scenario("paper", ["mpc.horizon_short=0"])
-    assert str(info.value).startswith("--set: mpc.horizon_short: must be a positive integer")
+    assert str(info.value).startswith("--set: mpc.horizon_short: must be an integer >= 1")
     with pytest.raises(ConfigurationError) as info:
         load_scenario("paper", ["obstacles[2].radius_m=-5"])
     assert str(info.value) == "--set: obstacles[2].radius_m: must be > 0, got -5.0"

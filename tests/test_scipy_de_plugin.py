@@ -179,17 +179,17 @@ def test_answer_is_never_worse_than_the_seeded_plans(run):
 @pytest.mark.parametrize(
     ("options", "key", "message"),
     [
-        ({"popsize": 4}, "popsize", "must be an integer >= 5, got 4"),
+        ({"popsize": 4}, "popsize", "must be an integer >= 5 (scipy needs 5 candidates), got 4"),
         ({"maxiter": -1}, "maxiter", "must be an integer >= 0, got -1"),
         ({"maxiter": 2.5}, "maxiter", "must be an integer >= 0, got 2.5"),
         ({"tol": -0.1}, "tol", "must be a finite number >= 0, got -0.1"),
         ({"recombination": 1.5}, "recombination", "must be a finite number in [0, 1]"),
         ({"mutation": (0.5, 2.5)}, "mutation", "must be a finite number in [0, 2], got 2.5"),
         ({"mutation": (0.1, 0.2, 0.3)}, "mutation", "must be a number or a pair [low, high]"),
-        ({"strategy": "best3bin"}, "strategy", "must be one of best1bin, best1exp"),
-        ({"init": "sobol"}, "init", "must be one of latinhypercube, random; got 'sobol'"),
-        ({"penalty": 0.0}, "penalty", "must be > 0, got 0.0"),
-        ({"polish": "yes"}, "polish", "must be true or false, got 'yes'"),
+        ({"strategy": "best3bin"}, "strategy", "must be one of 'best1bin', 'best1exp'"),
+        ({"init": "sobol"}, "init", "must be one of 'latinhypercube', 'random', got 'sobol'"),
+        ({"penalty": 0.0}, "penalty", "must be a finite number > 0, got 0.0"),
+        ({"polish": "yes"}, "polish", "must be true or false, got 'yes' (a string)"),
     ],
 )
 def test_bad_option_names_the_key(de_module, options, key, message):

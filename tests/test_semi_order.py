@@ -66,5 +66,6 @@ def test_an_unknown_order_is_refused_with_the_choices():
     with pytest.raises(ConfigurationError) as err:
         MPCSettings(semi_order="zx")
     assert str(err.value) == (
-        "mpc.semi_order: must be one of xy_z, z_xy, leap_z_first, xy_z_xy, got 'zx'"
+        "mpc.semi_order: must be one of 'xy_z', 'z_xy', 'leap_z_first', 'xy_z_xy', got 'zx'; "
+        "did you mean 'z_xy'?"
     )

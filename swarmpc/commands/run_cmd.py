@@ -13,6 +13,7 @@ from swarmpc.framework.analysis.figures import draw_figures
 from swarmpc.framework.analysis.results import read_summary, write_results
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_integer
 from swarmpc.framework.io.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -120,8 +121,7 @@ def cmd_run(args: Any) -> int:
     solver_name = args.solver or sc.solver_name
     out = Path(args.out) if args.out else Path("runs") / f"{sc.name}-{solver_name}"
     progress = _Progress(sc.n_steps, not args.quiet)
-    if args.workers < 1:
-        raise ConfigurationError(f"must be an integer >= 1, got {args.workers}", "--workers")
+    check_integer(args.workers, "--workers", 1)
     run = simulate(
         sc, solver_name=solver_name, seed=args.seed, on_step=progress, workers=args.workers
     )

@@ -47,6 +47,7 @@ from typing import Any
 from swarmpc.commands.validate_cmd import solver_names
 from swarmpc.framework.core.compile_cache import package_hash
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_integer
 from swarmpc.validation.executors import (
     SerialExecutor,
     check_workers,
@@ -101,15 +102,11 @@ def _families(text: str) -> list[str]:
 
 
 def _seeds(value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ConfigurationError(f"must be an integer >= 1, got {value!r}", "--seeds")
-    return value
+    return check_integer(value, "--seeds", 1)
 
 
 def _first_seed(value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ConfigurationError(f"must be an integer >= 0, got {value!r}", "--first-seed")
-    return value
+    return check_integer(value, "--first-seed", 0)
 
 
 def _uavs(value: Any) -> list[int]:

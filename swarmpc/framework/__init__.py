@@ -38,6 +38,7 @@ ROOMS: dict[str, tuple[str, ...]] = {
         "problem",
         "protocols",
         "registry",
+        "schema",
         "settings",
     ),
     "mission": ("faults", "formation", "leader", "workspace"),
@@ -48,9 +49,14 @@ ROOMS: dict[str, tuple[str, ...]] = {
 }
 #: modules renamed in the move: old name -> name in its room
 _RENAMED = {"contract_instances": "examples"}
+#: modules written after the move into rooms (no old flat path)
+_NEW = {"schema"}
 #: old flat name -> the module's path under ``swarmpc.framework``
 ALIASES: dict[str, str] = {
-    _RENAMED.get(name, name): f"{room}.{name}" for room, names in ROOMS.items() for name in names
+    _RENAMED.get(name, name): f"{room}.{name}"
+    for room, names in ROOMS.items()
+    for name in names
+    if name not in _NEW
 }
 
 

@@ -37,7 +37,7 @@ import numpy as np
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.mathops import fmax, fmin  # noqa: F401  (re-bound by specialise)
 from swarmpc.framework.core.protocols import MotionModel
-from swarmpc.obstacles._common import check_keys, number
+from swarmpc.framework.core.schema import check_keys, number
 
 #: scenario key -> dataclass field (SI units)
 _CONFIG_KEYS: dict[str, str] = {

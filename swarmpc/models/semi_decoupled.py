@@ -17,7 +17,7 @@ import numpy as np
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.mathops import cos, fmax, fmin, select, sin, specialise  # noqa: F401  (re-bound by specialise)
 from swarmpc.framework.core.protocols import MotionModel
-from swarmpc.obstacles._common import check_keys, number
+from swarmpc.framework.core.schema import check_keys, number
 
 _DEG = math.pi / 180.0
 #: scenario key -> (dataclass field, factor to SI)

@@ -60,7 +60,7 @@ from swarmpc.framework.core.geometry import NORM_EPS2
 from swarmpc.framework.core.lazy import require
 from swarmpc.framework.core.mathops import fabs, fmax, fmin, sqrt
 from swarmpc.framework.core.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import check_keys, name, number
+from swarmpc.framework.core.schema import check_keys, display_name, number
 from swarmpc.obstacles.cylinder import Cylinder
 
 #: keys of a ``[[obstacles]]`` table of kind "box"
@@ -140,7 +140,7 @@ class Box(Obstacle):
                 f"must be > z_min_m = {z_min!r} (top above base), got {z_max!r}", f"{path}.z_max_m"
             )
         return cls(
-            name=name(table, path, "box"),
+            name=display_name(table, path, "box"),
             x=number(table, "x_m", path),
             y=number(table, "y_m", path),
             half_width_x=number(table, "half_width_x_m", path, positive=True),

@@ -16,7 +16,7 @@ from swarmpc.framework.core.geometry import NORM_EPS2, ray_foot
 from swarmpc.framework.core.lazy import require
 from swarmpc.framework.core.mathops import fabs, fmax, fmin, select, sqrt
 from swarmpc.framework.core.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import Key, KeyTable
+from swarmpc.framework.core.schema import Key, KeyTable
 
 #: height used for the FCL geometry of an infinite cylinder (m); any UAV altitude is far below
 FCL_INFINITE_HEIGHT = 1.0e5

@@ -17,7 +17,7 @@ from swarmpc.framework.core.geometry import (
 from swarmpc.framework.core.lazy import require
 from swarmpc.framework.core.mathops import sqrt
 from swarmpc.framework.core.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import Key, KeyTable
+from swarmpc.framework.core.schema import Key, KeyTable
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

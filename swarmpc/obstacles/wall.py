@@ -84,7 +84,7 @@ from swarmpc.framework.core.geometry import NORM_EPS2
 from swarmpc.framework.core.lazy import require
 from swarmpc.framework.core.mathops import fabs, fmax, fmin, select, sqrt
 from swarmpc.framework.core.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import check_keys, name, number
+from swarmpc.framework.core.schema import check_keys, display_name, number
 
 #: openings one wall can hold (its parameter row: 8 + 4 * MAX_OPENINGS = PARAM_WIDTH floats)
 MAX_OPENINGS = 4
@@ -440,7 +440,7 @@ class Wall(Obstacle):
                     f"{opath}[{i}].end_m",
                 )
         wall = cls(
-            name=name(table, path, "wall"),
+            name=display_name(table, path, "wall"),
             x0=x0,
             y0=y0,
             x1=x1,

@@ -8,12 +8,11 @@ docs/paper_reading.md, Table 8 (solver rows).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_choice, check_integer, check_number
 from swarmpc.solvers.population import PopulationSolver, compiled_loops
 
 
@@ -82,30 +81,14 @@ class PIOFamily(PopulationSolver):
             "stagnation_window_phase1",
             "stagnation_window_phase2",
         ):
-            v = getattr(self, f)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ConfigurationError(f"must be an integer >= 0, got {v!r}", path + f)
-        if self.population_floor < 1 or self.population_floor > self.population:
-            raise ConfigurationError(
-                f"must be in [1, population={self.population}], got {self.population_floor}",
-                path + "population_floor",
-            )
-        if self.mutation not in ("none", "stagnation", "adaptive"):
-            raise ConfigurationError(
-                f"must be one of none, stagnation, adaptive; got {self.mutation!r}",
-                path + "mutation",
-            )
-        if not 0.0 <= self.mutation_probability <= 1.0:
-            raise ConfigurationError("must be in [0, 1]", path + "mutation_probability")
-        if not (0 < self.omega_min <= self.omega_max and math.isfinite(self.omega_max)):
-            raise ConfigurationError(
-                f"need 0 < omega_min <= omega_max, got {self.omega_min}, {self.omega_max}",
-                path + "omega_min",
-            )
+            check_integer(getattr(self, f), path + f, 0)
+        check_integer(self.population_floor, path + "population_floor", 1, self.population)
+        check_choice(self.mutation, path + "mutation", ("none", "stagnation", "adaptive"))
+        check_number(self.mutation_probability, path + "mutation_probability", lo=0.0, hi=1.0)
+        check_number(self.omega_min, path + "omega_min", lo=0.0, strict_lo=True)
+        check_number(self.omega_max, path + "omega_max", lo=self.omega_min, why="omega_min")
         for f in ("map_compass_factor", "cauchy_scale", "fitness_epsilon"):
-            v = getattr(self, f)
-            if not (math.isfinite(v) and v >= 0):
-                raise ConfigurationError(f"must be a finite number >= 0, got {v!r}", path + f)
+            check_number(getattr(self, f), path + f, lo=0.0)
 
     def _search(self, problem: Any, pop0: np.ndarray, seed: int) -> tuple:
         loop = compiled_loops(problem.kernels.member_eval)["pio_family_loop"]

@@ -16,16 +16,15 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import math
 import threading
 import time
 from typing import Any, ClassVar
 
 import numpy as np
 
-from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.mathops import specialise
 from swarmpc.framework.core.protocols import Solver, SolveResult
+from swarmpc.framework.core.schema import check_integer, check_number
 from swarmpc.solvers import _loops as L
 
 _COMPILED: dict[Any, dict[str, Any]] = {}
@@ -80,16 +79,8 @@ class PopulationSolver(Solver):
     seed_hold: bool = True
 
     def __post_init__(self) -> None:
-        if (
-            isinstance(self.population, bool)
-            or not isinstance(self.population, int)
-            or (self.population < 2)
-        ):
-            raise ConfigurationError(
-                f"must be an integer >= 2, got {self.population!r}", "solver.options.population"
-            )
-        if not (math.isfinite(self.penalty) and self.penalty > 0):
-            raise ConfigurationError("must be > 0", "solver.options.penalty")
+        check_integer(self.population, "solver.options.population", 2)
+        check_number(self.penalty, "solver.options.penalty", lo=0.0, strict_lo=True)
 
     def _initial(self, problem: Any, warm_start: np.ndarray | None, rng) -> np.ndarray:
         m = problem.n_free

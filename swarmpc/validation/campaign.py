@@ -29,6 +29,7 @@ from typing import Any
 
 from swarmpc.framework.core import registry
 from swarmpc.framework.core.errors import ConfigurationError, PluginError
+from swarmpc.framework.core.schema import check_integer
 from swarmpc.validation.closed_loop import run_closed_loop, summarise_run
 from swarmpc.validation.executors import SerialExecutor, inherits_parent_state
 from swarmpc.validation.instances import record_instances
@@ -66,9 +67,7 @@ def check_solvers(names: Iterable[str], option: str = "solvers") -> list[str]:
 
 def positive_int(value: Any, option: str) -> int:
     """``value`` if it is an integer >= 1, else a ConfigurationError naming ``option``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ConfigurationError(f"must be an integer >= 1, got {value!r}", option)
-    return value
+    return check_integer(value, option, 1)
 
 
 def report_dir(out: str | Path, option: str = "out") -> Path:

@@ -35,6 +35,7 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import Any
 
 from swarmpc.framework.core.errors import ConfigurationError, MissingDependencyError
+from swarmpc.framework.core.schema import check_integer
 
 #: install hint of the optional Dask dependency
 DASK_HINT = 'pip install "swarmpc[dask]"  (or: pip install "dask[distributed]")'
@@ -81,9 +82,7 @@ def check_workers(workers: Any) -> int | None:
     """``workers`` checked as the ``--workers`` option (None or an integer >= 1)."""
     if workers is None:
         return None
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ConfigurationError(f"must be an integer >= 1, got {workers!r}", "--workers")
-    return workers
+    return check_integer(workers, "--workers", 1)
 
 
 def pool_context() -> multiprocessing.context.BaseContext:

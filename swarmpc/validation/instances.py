@@ -32,6 +32,7 @@ from swarmpc.framework.analysis.results import atomic_write
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.problem import MPCProblem
+from swarmpc.framework.core.schema import check_integer
 
 PHASES = ("open flight", "obstacle nearby", "formation change")
 #: version of the pickled instance file layout
@@ -107,8 +108,7 @@ def record_instances(
     -------
     (list of Instance, RunResult)
     """
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise ConfigurationError(f"must be an integer >= 1, got {every!r}", "every")
+    check_integer(every, "every", 1)
     changes = scenario.formation.change_times
     out: list[Instance] = []
 

@@ -48,8 +48,8 @@ from swarmpc.framework.analysis.results import atomic_write, json_ready, read_su
 from swarmpc.framework.analysis.verify import verify_result, write_certificate
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.core.errors import ConfigurationError, PluginError
+from swarmpc.framework.core.schema import check_count
 from swarmpc.framework.io.courses import MAX_COURSE_UAVS, CourseParams, course_table
-from swarmpc.framework.io.courses.layout import check_count
 from swarmpc.framework.io.generator import MAX_OBSTACLES, GeneratorParams, generate_scenario
 from swarmpc.framework.io.scenario import load_scenario, scenario_from_table
 from swarmpc.framework.mission.faults import FaultSettings

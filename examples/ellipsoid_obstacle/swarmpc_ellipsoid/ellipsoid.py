@@ -43,7 +43,7 @@ import numpy as np
 from swarmpc.framework.core.geometry import NORM_EPS2, ball_avoidance, ray_foot, velocity_vector
 from swarmpc.framework.core.mathops import sqrt
 from swarmpc.framework.core.protocols import Activation, Obstacle
-from swarmpc.obstacles._common import Key, KeyTable
+from swarmpc.framework.core.schema import Key, KeyTable
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

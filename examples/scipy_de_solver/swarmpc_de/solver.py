@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -29,6 +28,7 @@ from scipy.optimize import differential_evolution
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.problem import deb_better
 from swarmpc.framework.core.protocols import Solver, SolveResult
+from swarmpc.framework.core.schema import check_choice, check_flag, check_integer, check_number
 
 #: scipy's mutation strategies (``differential_evolution(strategy=...)``)
 STRATEGIES = (
@@ -103,26 +103,6 @@ class PenalisedObjective:
             self.best = cand
 
 
-def _integer(value: Any, name: str, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ConfigurationError(f"must be an integer >= {low}, got {value!r}", _PATH + name)
-
-
-def _number(value: Any, name: str, low: float, high: float = math.inf) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if not (ok and math.isfinite(value) and low <= value <= high):
-        span = f">= {low:g}" if high == math.inf else f"in [{low:g}, {high:g}]"
-        raise ConfigurationError(f"must be a finite number {span}, got {value!r}", _PATH + name)
-    return float(value)
-
-
-def _choice(value: Any, name: str, allowed: Sequence[str]) -> None:
-    if value not in allowed:
-        raise ConfigurationError(
-            f"must be one of {', '.join(allowed)}; got {value!r}", _PATH + name
-        )
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class DifferentialEvolutionSolver(Solver):
     """``scipy.optimize.differential_evolution`` on the normalised MPC problem.
@@ -180,20 +160,16 @@ class DifferentialEvolutionSolver(Solver):
     seed_hold: bool = True
 
     def __post_init__(self) -> None:
-        _integer(self.popsize, "popsize", 5)  # scipy needs at least 5 candidates
-        _integer(self.maxiter, "maxiter", 0)
-        _number(self.tol, "tol", 0.0)
-        _number(self.atol, "atol", 0.0)
-        _number(self.recombination, "recombination", 0.0, 1.0)
-        _choice(self.strategy, "strategy", STRATEGIES)
-        _choice(self.init, "init", INITS)
-        if not (_number(self.penalty, "penalty", 0.0) > 0.0):
-            raise ConfigurationError(f"must be > 0, got {self.penalty!r}", _PATH + "penalty")
+        check_integer(self.popsize, _PATH + "popsize", 5, why="scipy needs 5 candidates")
+        check_integer(self.maxiter, _PATH + "maxiter", 0)
+        check_number(self.tol, _PATH + "tol", lo=0.0)
+        check_number(self.atol, _PATH + "atol", lo=0.0)
+        check_number(self.recombination, _PATH + "recombination", lo=0.0, hi=1.0)
+        check_choice(self.strategy, _PATH + "strategy", STRATEGIES)
+        check_choice(self.init, _PATH + "init", INITS)
+        check_number(self.penalty, _PATH + "penalty", lo=0.0, strict_lo=True)
         for flag in ("polish", "seed_warm_start", "seed_hold"):
-            if not isinstance(getattr(self, flag), bool):
-                raise ConfigurationError(
-                    f"must be true or false, got {getattr(self, flag)!r}", _PATH + flag
-                )
+            check_flag(getattr(self, flag), _PATH + flag)
         object.__setattr__(self, "mutation", _mutation(self.mutation))
 
     def initial_population(
@@ -285,6 +261,6 @@ def _mutation(value: Any) -> float | tuple[float, float]:
             raise ConfigurationError(
                 f"must be a number or a pair [low, high], got {value!r}", _PATH + "mutation"
             )
-        low, high = (_number(v, "mutation", 0.0, 2.0) for v in value)
+        low, high = (check_number(v, _PATH + "mutation", lo=0.0, hi=2.0) for v in value)
         return (min(low, high), max(low, high))
-    return _number(value, "mutation", 0.0, 2.0)
+    return check_number(value, _PATH + "mutation", lo=0.0, hi=2.0)

@@ -42,7 +42,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import dataclasses
-import difflib
 import importlib
 import re
 import sys
@@ -55,6 +54,7 @@ from typing import Any, TypeVar
 
 from swarmpc.framework.core.errors import PluginError
 from swarmpc.framework.core.protocols import MotionModel, Obstacle, Solver
+from swarmpc.framework.core.schema import suggest
 
 __all__ = [
     "BUILTINS",
@@ -408,10 +408,7 @@ class Registry:
         if name in self._skipped:
             msg += f"; '{name}' was skipped because it failed to load: {self._skipped[name]}"
         else:
-            lower = {k.lower(): k for k in known}
-            close = difflib.get_close_matches(str(name).lower(), list(lower), n=1, cutoff=0.6)
-            if close:
-                msg += f"; did you mean '{lower[close[0]]}'?"
+            msg += suggest(name, known, ignore_case=True)
         return PluginError(msg)
 
     def _broken(self, entry: _Entry, error: str, cause: BaseException | None) -> PluginError:

@@ -11,6 +11,7 @@ import math
 from typing import Literal
 
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_choice, check_flag, check_integer, check_number
 
 Decoupling = Literal["auto", "semi", "coupled"]
 
@@ -203,25 +204,22 @@ class MPCSettings:
     semi_order: Literal["xy_z", "z_xy", "leap_z_first", "xy_z_xy"] = "z_xy"
 
     def __post_init__(self) -> None:
-        def positive_int(name: str) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigurationError(f"must be a positive integer, got {v!r}", f"mpc.{name}")
-
         for name in ("horizon_long", "horizon_short", "control_horizon"):
-            positive_int(name)
-        sh = self.safety_horizon
-        if isinstance(sh, bool) or not isinstance(sh, int) or not 0 <= sh <= 200:
-            raise ConfigurationError(
-                f"must be an integer in [0, 200] (steps; 0: the prediction horizon), got {sh!r}",
-                "mpc.safety_horizon",
-            )
-        cs = self.clearance_substeps
-        if isinstance(cs, bool) or not isinstance(cs, int) or not 0 <= cs <= 64:
-            raise ConfigurationError(
-                f"must be an integer in [0, 64] (0: clearance at the samples only), got {cs!r}",
-                "mpc.clearance_substeps",
-            )
+            check_integer(getattr(self, name), f"mpc.{name}", 1)
+        check_integer(
+            self.safety_horizon,
+            "mpc.safety_horizon",
+            0,
+            200,
+            why="steps; 0: the prediction horizon",
+        )
+        check_integer(
+            self.clearance_substeps,
+            "mpc.clearance_substeps",
+            0,
+            64,
+            why="0: clearance at the samples only",
+        )
         if self.horizon_short < 2 or self.horizon_long < 2:
             raise ConfigurationError(
                 "prediction horizons must be at least 2 (the first predicted position is fixed "
@@ -235,9 +233,7 @@ class MPCSettings:
                 "mpc.control_horizon",
             )
         for name in ("q_z", "q_z_terminal", "r_z", "r_obs_xy", "r_obs_z", "r_uav_xy", "r_uav_z"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ConfigurationError(f"must be a finite number >= 0, got {v!r}", f"mpc.{name}")
+            check_number(getattr(self, name), f"mpc.{name}", lo=0.0)
         for name, n in (("q_xy", 3), ("q_xy_terminal", 3), ("r_xy", 2)):
             v = getattr(self, name)
             if len(v) != n or not all(math.isfinite(x) and x >= 0 for x in v):
@@ -253,9 +249,7 @@ class MPCSettings:
             "cylinder_weight_min_altitude",
             "feasibility_tolerance",
         ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigurationError(f"must be a finite number > 0, got {v!r}", f"mpc.{name}")
+            check_number(getattr(self, name), f"mpc.{name}", lo=0.0, strict_lo=True)
         if self.detection_distance <= self.protection_radius:
             raise ConfigurationError(
                 "must exceed protection_radius (the paper requires d^d > R^p + R)",
@@ -271,32 +265,24 @@ class MPCSettings:
             "semi_order": ("xy_z", "z_xy", "leap_z_first", "xy_z_xy"),
         }
         for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
-                raise ConfigurationError(
-                    f"must be one of {', '.join(allowed)}, got {getattr(self, name)!r}",
-                    f"mpc.{name}",
-                )
+            check_choice(getattr(self, name), f"mpc.{name}", allowed)
         rs = self.safety_repair_solver
         if not isinstance(rs, str) or not rs.strip():
             raise ConfigurationError(
                 f"must be a registered solver name or 'own', got {rs!r}",
                 "mpc.safety_repair_solver",
             )
-        if not isinstance(self.warm_start_projection, bool):
-            raise ConfigurationError(
-                f"must be true or false, got {self.warm_start_projection!r}",
-                "mpc.warm_start_projection",
-            )
-        f = self.intrusion_floor
-        if isinstance(f, bool) or not (math.isfinite(f) and 0 <= f <= self.protection_radius):
-            raise ConfigurationError(
-                f"must be a finite number in [0, protection_radius = "
-                f"{self.protection_radius:g}], got {f!r}",
-                "mpc.intrusion_floor",
-            )
+        check_flag(self.warm_start_projection, "mpc.warm_start_projection")
+        check_number(
+            self.intrusion_floor,
+            "mpc.intrusion_floor",
+            lo=0.0,
+            hi=self.protection_radius,
+            why=f"the upper bound is protection_radius = {self.protection_radius:g} m",
+        )
         u = self.uav_activation_distance
-        if u is not None and not (math.isfinite(u) and u > 0):
-            raise ConfigurationError(f"must be > 0, got {u!r}", "mpc.uav_activation_distance")
+        if u is not None:
+            check_number(u, "mpc.uav_activation_distance", lo=0.0, strict_lo=True)
 
     @property
     def uav_activation(self) -> float:

@@ -128,25 +128,27 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import (
+    check_count,
+    check_finite,
+    check_names,
+    check_pair,
+    make_params,
+    set_field,
+)
 from swarmpc.framework.core.settings import MPCSettings
 from swarmpc.framework.io.courses.layout import (
     LATTICES,
     MAX_PLACEMENT_ATTEMPTS,
     Corridor,
-    check_count,
     check_duration,
-    check_finite,
-    check_names,
-    check_pair,
     check_start_geometry,
     default_model,
     formation_phases,
     lattice_offsets,
     leader_table,
-    make_params,
     place_by_rejection,
     place_uavs,
-    set_field,
     virtual_leader,
 )
 from swarmpc.framework.io.scenario import dump_scenario, scenario_from_dict, scenario_to_dict

@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
 import importlib.resources
 import math
 import os
@@ -63,6 +62,21 @@ import numpy as np
 
 from swarmpc.framework.core import registry
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import (
+    check_choice,
+    check_keys,
+    float_value,
+    join,
+    one_line,
+    read_number,
+    read_string,
+    show,
+    suggest,
+    table_at,
+    tables_at,
+    type_name,
+    unknown,
+)
 from swarmpc.framework.core.settings import MPCSettings
 from swarmpc.framework.mission.faults import FaultSettings
 from swarmpc.framework.mission.formation import FormationPhase, FormationSchedule
@@ -124,7 +138,6 @@ _MAX_COORD_M = 1.0e7
 _MAX_SPEED_MPS = 1.0e4
 #: TOML integers are 64-bit signed
 _INT64 = (-(2**63), 2**63 - 1)
-_MISSING: Any = object()
 _OVERRIDE_SOURCE = "--set"
 
 
@@ -212,155 +225,6 @@ class Scenario:
 # --------------------------------------------------------------------------- value helpers
 
 
-def _tname(value: Any) -> str:
-    """TOML name of a value's type, for messages."""
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, int):
-        return "an integer"
-    if isinstance(value, float):
-        return "a float"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, list):
-        return "an array"
-    if isinstance(value, dict):
-        return "a table"
-    return "a date/time" if hasattr(value, "isoformat") else type(value).__name__
-
-
-def _show(value: Any) -> str:
-    """Short one-line rendering of a value, TOML-style for booleans and tables."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return "a table"
-    text = repr(value).replace("\n", " ")
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _suggest(key: str, allowed: Sequence[str]) -> str:
-    close = difflib.get_close_matches(key, list(allowed), n=1)
-    return f", did you mean '{close[0]}'?" if close else ""
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-def _one_line(text: str) -> str:
-    """``text`` on one printable line: line breaks become spaces, other control characters
-    (and the Unicode line / paragraph separators) are escaped."""
-    text = " ".join(str(text).splitlines())
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
-
-
-def _check_keys(table: Mapping[str, Any], allowed: Sequence[str], path: str, what: str) -> None:
-    """Reject keys outside ``allowed`` with a did-you-mean suggestion."""
-    for key in table:
-        if not isinstance(key, str):  # only a dict built in Python can have these
-            raise ConfigurationError(
-                f"{what} names must be strings, got {_show(key)} ({_tname(key)})", path or None
-            )
-        if key not in allowed:
-            raise ConfigurationError(
-                f"unknown {what}{_suggest(key, allowed)} (allowed: {', '.join(allowed)})",
-                _join(path, key),
-            )
-
-
-def _table(parent: Mapping[str, Any], key: str, path: str, *, required: bool) -> dict | None:
-    """``parent[key]`` as a table, or None when absent and not required."""
-    if key not in parent:
-        if required:
-            raise ConfigurationError("missing required table", _join(path, key))
-        return None
-    value = parent[key]
-    if not isinstance(value, dict):
-        raise ConfigurationError(
-            f"must be a table, got {_show(value)} ({_tname(value)})", _join(path, key)
-        )
-    return value
-
-
-def _tables(
-    parent: Mapping[str, Any], key: str, path: str, *, required: bool, header: str
-) -> list[dict]:
-    """``parent[key]`` as an array of tables (``[[header]]``)."""
-    if key not in parent:
-        if required:
-            raise ConfigurationError(
-                f"missing required array of tables (add at least one [[{header}]])",
-                _join(path, key),
-            )
-        return []
-    value = parent[key]
-    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise ConfigurationError(
-            f"must be an array of tables ([[{header}]]), got {_show(value)} ({_tname(value)})",
-            _join(path, key),
-        )
-    return value
-
-
-def _float_value(
-    value: Any, path: str, *, allow_inf: bool = False, cond: str = "", bound: float | None = None
-) -> float:
-    """A TOML number as a float: not a boolean, not NaN, infinite only when allowed, and
-    ``|value| <= bound`` when a (sanity) bound is given."""
-    allowed = "a finite number" + (" or inf" if allow_inf else "") + (f" {cond}" if cond else "")
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigurationError(f"must be {allowed}, got {_show(value)} ({_tname(value)})", path)
-    x = float(value)
-    if math.isnan(x):
-        raise ConfigurationError(f"must be {allowed}, got nan (NaN is not allowed)", path)
-    if math.isinf(x) and not (allow_inf and x > 0):
-        raise ConfigurationError(f"must be {allowed}, got {_show(x)}", path)
-    if cond == "> 0" and not x > 0:
-        raise ConfigurationError(f"must be > 0, got {_show(x)}", path)
-    if cond == ">= 0" and not x >= 0:
-        raise ConfigurationError(f"must be >= 0, got {_show(x)}", path)
-    if bound is not None and not abs(x) <= bound:
-        raise ConfigurationError(
-            f"must be within +-{bound:g} (a sanity bound), got {_show(x)}", path
-        )
-    return x
-
-
-def _num(
-    table: Mapping[str, Any],
-    key: str,
-    path: str,
-    *,
-    cond: str = "",
-    default: Any = _MISSING,
-    bound: float | None = None,
-) -> float:
-    """Required (or defaulted) finite float ``table[key]`` (``|value| <= bound`` if given)."""
-    if key not in table:
-        if default is _MISSING:
-            raise ConfigurationError("missing required key (a number)", _join(path, key))
-        return float(default)
-    return _float_value(table[key], _join(path, key), cond=cond, bound=bound)
-
-
-def _str(
-    table: Mapping[str, Any], key: str, path: str, *, default: Any = _MISSING, nonempty: bool = True
-) -> str:
-    """Required (or defaulted) string ``table[key]``."""
-    if key not in table:
-        if default is _MISSING:
-            raise ConfigurationError("missing required key (a string)", _join(path, key))
-        return str(default)
-    value = table[key]
-    if not isinstance(value, str) or (nonempty and not value.strip()):
-        what = "a non-empty string" if nonempty else "a string"
-        raise ConfigurationError(
-            f"must be {what}, got {_show(value)} ({_tname(value)})", _join(path, key)
-        )
-    return value
-
-
 def _round_deg(value: float) -> float:
     """Degrees written back from radians, rounded to 12 significant digits.
 
@@ -393,13 +257,13 @@ def _check_integers(node: Any, path: str) -> None:
     ``float()`` of a huge one overflows)."""
     if isinstance(node, Mapping):
         for key, value in node.items():
-            _check_integers(value, _join(path, str(key)))
+            _check_integers(value, join(path, str(key)))
     elif isinstance(node, list):
         for j, value in enumerate(node):
             _check_integers(value, f"{path}[{j}]")
     elif isinstance(node, int) and not _INT64[0] <= node <= _INT64[1]:  # bool is in range
         raise ConfigurationError(
-            f"integer outside the 64-bit range of TOML, got {_show(node)}", path or None
+            f"integer outside the 64-bit range of TOML, got {show(node)}", path or None
         )
 
 
@@ -408,11 +272,9 @@ def _registered(registry: Any, kind: str, name: Any, path: str, *, load: bool = 
     the known names."""
     known = registry.names()
     if not isinstance(name, str) or name not in known:
-        shown = _show(name) if not isinstance(name, str) else f"'{name}'"
-        hint = _suggest(name, known) if isinstance(name, str) else ""
-        raise ConfigurationError(
-            f"unknown {kind} {shown}{hint} (allowed: {', '.join(known)})", path
-        )
+        if isinstance(name, str):
+            raise ConfigurationError(unknown(kind, known, name, named=True), path)
+        raise ConfigurationError(f"unknown {kind} {show(name)} (allowed: {', '.join(known)})", path)
     return registry.get(name) if load else None
 
 
@@ -430,13 +292,13 @@ def _plugin_call(fn: Any, path: str, *args: Any) -> Any:
 
 
 def _parse_header(raw: Mapping[str, Any]) -> tuple[str, str, float, float, int]:
-    sec = _table(raw, "scenario", "", required=True)
+    sec = table_at(raw, "scenario", "", required=True)
     assert sec is not None
-    _check_keys(sec, _SCENARIO_KEYS, "scenario", "key")
-    name = _str(sec, "name", "scenario")
-    description = _str(sec, "description", "scenario", default="", nonempty=False)
-    duration = _num(sec, "duration_s", "scenario", cond="> 0")
-    dt = _num(sec, "dt_s", "scenario", cond="> 0")
+    check_keys(sec, _SCENARIO_KEYS, "scenario", "key")
+    name = read_string(sec, "name", "scenario")
+    description = read_string(sec, "description", "scenario", default="", nonempty=False)
+    duration = read_number(sec, "duration_s", "scenario", cond="> 0")
+    dt = read_number(sec, "dt_s", "scenario", cond="> 0")
     if dt > _MAX_DT_S:
         raise ConfigurationError(
             f"must be at most {_MAX_DT_S:g} s (a sanity bound), got {dt!r}", "scenario.dt_s"
@@ -460,13 +322,13 @@ def _parse_header(raw: Mapping[str, Any]) -> tuple[str, str, float, float, int]:
     seed = sec.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigurationError(
-            f"must be an integer >= 0, got {_show(seed)} ({_tname(seed)})", "scenario.seed"
+            f"must be an integer >= 0, got {show(seed)} ({type_name(seed)})", "scenario.seed"
         )
     return name, description, duration, dt, seed
 
 
 def _parse_model(raw: Mapping[str, Any]) -> Any:
-    sec = _table(raw, "model", "", required=False)
+    sec = table_at(raw, "model", "", required=False)
     if sec is None:
         return registry.models.get(DEFAULT_MODEL)()
     if "kind" not in sec:
@@ -510,16 +372,16 @@ def _check_coverage(
 
 
 def _parse_leader(raw: Mapping[str, Any], duration: float, dt: float) -> VirtualLeader:
-    sec = _table(raw, "leader", "", required=True)
+    sec = table_at(raw, "leader", "", required=True)
     assert sec is not None
-    _check_keys(sec, _LEADER_KEYS, "leader", "key")
-    x = _num(sec, "x_m", "leader", bound=_MAX_COORD_M)
-    y = _num(sec, "y_m", "leader", bound=_MAX_COORD_M)
-    z = _num(sec, "z_m", "leader", bound=_MAX_COORD_M)
-    v = _num(sec, "v_mps", "leader", cond=">= 0", bound=_MAX_SPEED_MPS)
-    psi = math.radians(_num(sec, "psi_deg", "leader"))
-    lam = _num(sec, "lambda_mps", "leader", default=0.0, bound=_MAX_SPEED_MPS)
-    rows = _tables(sec, "segments", "leader", required=True, header="leader.segments")
+    check_keys(sec, _LEADER_KEYS, "leader", "key")
+    x = read_number(sec, "x_m", "leader", bound=_MAX_COORD_M)
+    y = read_number(sec, "y_m", "leader", bound=_MAX_COORD_M)
+    z = read_number(sec, "z_m", "leader", bound=_MAX_COORD_M)
+    v = read_number(sec, "v_mps", "leader", cond=">= 0", bound=_MAX_SPEED_MPS)
+    psi = math.radians(read_number(sec, "psi_deg", "leader"))
+    lam = read_number(sec, "lambda_mps", "leader", default=0.0, bound=_MAX_SPEED_MPS)
+    rows = tables_at(sec, "segments", "leader", required=True, header="leader.segments")
     if not rows:
         raise ConfigurationError(
             "at least one segment is required ([[leader.segments]])", "leader.segments"
@@ -528,12 +390,12 @@ def _parse_leader(raw: Mapping[str, Any], duration: float, dt: float) -> Virtual
     intervals = []
     for i, row in enumerate(rows):
         p = f"leader.segments[{i}]"
-        _check_keys(row, _SEGMENT_KEYS, p, "key")
-        t0 = _num(row, "t_start_s", p)
-        t1 = _num(row, "t_end_s", p)
-        sv = _num(row, "v_mps", p, cond=">= 0", bound=_MAX_SPEED_MPS)
-        yaw = _num(row, "yaw_rate_degps", p, default=0.0)
-        climb = _num(row, "climb_rate_mps", p, default=0.0, bound=_MAX_SPEED_MPS)
+        check_keys(row, _SEGMENT_KEYS, p, "key")
+        t0 = read_number(row, "t_start_s", p)
+        t1 = read_number(row, "t_end_s", p)
+        sv = read_number(row, "v_mps", p, cond=">= 0", bound=_MAX_SPEED_MPS)
+        yaw = read_number(row, "yaw_rate_degps", p, default=0.0)
+        climb = read_number(row, "climb_rate_mps", p, default=0.0, bound=_MAX_SPEED_MPS)
         intervals.append((t0, t1))
         segments.append((t0, t1, sv, math.radians(yaw), climb))
     _check_coverage(intervals, "leader.segments", "segment", duration)
@@ -558,7 +420,7 @@ def _parse_leader(raw: Mapping[str, Any], duration: float, dt: float) -> Virtual
 
 
 def _parse_uavs(raw: Mapping[str, Any], model: Any) -> tuple[tuple[str, ...], np.ndarray]:
-    rows = _tables(raw, "uavs", "", required=True, header="uavs")
+    rows = tables_at(raw, "uavs", "", required=True, header="uavs")
     if not rows:
         raise ConfigurationError("at least one UAV is required ([[uavs]])", "uavs")
     names: list[str] = []
@@ -566,8 +428,8 @@ def _parse_uavs(raw: Mapping[str, Any], model: Any) -> tuple[tuple[str, ...], np
     v_band, l_band = model.speed_bounds()
     for i, row in enumerate(rows):
         p = f"uavs[{i}]"
-        _check_keys(row, _UAV_KEYS, p, "key")
-        name = _str(row, "name", p, default=f"UAV{i + 1}")
+        check_keys(row, _UAV_KEYS, p, "key")
+        name = read_string(row, "name", p, default=f"UAV{i + 1}")
         if name in names:
             raise ConfigurationError(
                 f"duplicate UAV name '{name}' (also uavs[{names.index(name)}]); names must be "
@@ -575,12 +437,12 @@ def _parse_uavs(raw: Mapping[str, Any], model: Any) -> tuple[tuple[str, ...], np
                 f"{p}.name",
             )
         names.append(name)
-        x = _num(row, "x_m", p, bound=_MAX_COORD_M)
-        y = _num(row, "y_m", p, bound=_MAX_COORD_M)
-        z = _num(row, "z_m", p, bound=_MAX_COORD_M)
-        v = _num(row, "v_mps", p)
-        psi = math.radians(_num(row, "psi_deg", p))
-        lam = _num(row, "lambda_mps", p, default=0.0)
+        x = read_number(row, "x_m", p, bound=_MAX_COORD_M)
+        y = read_number(row, "y_m", p, bound=_MAX_COORD_M)
+        z = read_number(row, "z_m", p, bound=_MAX_COORD_M)
+        v = read_number(row, "v_mps", p)
+        psi = math.radians(read_number(row, "psi_deg", p))
+        lam = read_number(row, "lambda_mps", p, default=0.0)
         if v_band is not None and not (v_band[0] <= v <= v_band[1]):
             raise ConfigurationError(
                 f"must be inside the model's speed bounds [{v_band[0]:g}, {v_band[1]:g}] m/s, "
@@ -602,7 +464,7 @@ def _parse_uavs(raw: Mapping[str, Any], model: Any) -> tuple[tuple[str, ...], np
 def _parse_offsets(value: Any, path: str, n_uav: int) -> np.ndarray:
     if not isinstance(value, list):
         raise ConfigurationError(
-            f"must be an array of [x, y, z] rows (m), got {_show(value)} ({_tname(value)})", path
+            f"must be an array of [x, y, z] rows (m), got {show(value)} ({type_name(value)})", path
         )
     if len(value) != n_uav:
         raise ConfigurationError(
@@ -613,25 +475,25 @@ def _parse_offsets(value: Any, path: str, n_uav: int) -> np.ndarray:
     for j, row in enumerate(value):
         if not isinstance(row, list) or len(row) != 3:
             raise ConfigurationError(
-                f"must be [x, y, z] (3 numbers, m), got {_show(row)}", f"{path}[{j}]"
+                f"must be [x, y, z] (3 numbers, m), got {show(row)}", f"{path}[{j}]"
             )
         for c, comp in enumerate(row):
-            out[j, c] = _float_value(comp, f"{path}[{j}][{c}]", bound=_MAX_COORD_M)
+            out[j, c] = float_value(comp, f"{path}[{j}][{c}]", bound=_MAX_COORD_M)
     return out
 
 
 def _parse_formation(raw: Mapping[str, Any], n_uav: int, duration: float) -> FormationSchedule:
-    rows = _tables(raw, "formation", "", required=True, header="formation")
+    rows = tables_at(raw, "formation", "", required=True, header="formation")
     if not rows:
         raise ConfigurationError("at least one phase is required ([[formation]])", "formation")
     phases = []
     intervals = []
     for i, row in enumerate(rows):
         p = f"formation[{i}]"
-        _check_keys(row, _FORMATION_KEYS, p, "key")
-        t0 = _num(row, "t_start_s", p)
-        t1 = _num(row, "t_end_s", p)
-        shape = _str(row, "shape", p)
+        check_keys(row, _FORMATION_KEYS, p, "key")
+        t0 = read_number(row, "t_start_s", p)
+        t1 = read_number(row, "t_end_s", p)
+        shape = read_string(row, "shape", p)
         if "offsets_m" not in row:
             raise ConfigurationError(
                 "missing required key (one [x, y, z] row per UAV)", f"{p}.offsets_m"
@@ -654,7 +516,7 @@ def _velocity(value: Any, path: str) -> tuple[float, float, float] | None:
         raise ConfigurationError(
             f"must be a list of 3 numbers [vx, vy, vz] (m/s), got {value!r}", path
         )
-    v = tuple(_float_value(x, f"{path}[{j}]") for j, x in enumerate(value))
+    v = tuple(float_value(x, f"{path}[{j}]") for j, x in enumerate(value))
     return None if not any(v) else v  # type: ignore[return-value]
 
 
@@ -666,7 +528,7 @@ def _obstacle_table(o: Any) -> dict[str, Any]:
 
 
 def _parse_obstacles(raw: Mapping[str, Any]) -> tuple[Any, ...]:
-    rows = _tables(raw, "obstacles", "", required=False, header="obstacles")
+    rows = tables_at(raw, "obstacles", "", required=False, header="obstacles")
     out = []
     names: list[str] = []
     for i, row in enumerate(rows):
@@ -725,7 +587,7 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
 
     def wrong() -> ConfigurationError:
         return ConfigurationError(
-            f"must be {_describe(tp)}, got {_show(value)} ({_tname(value)})", path
+            f"must be {_describe(tp)}, got {show(value)} ({type_name(value)})", path
         )
 
     if tp is bool:
@@ -737,19 +599,13 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
             raise wrong()
         return value
     if tp is float:
-        return _float_value(value, path)
+        return float_value(value, path)
     if tp is str:
         if not isinstance(value, str):
             raise wrong()
         return value
     if origin is Literal:
-        if value not in args or type(value) not in {type(a) for a in args}:
-            hint = _suggest(value, [str(a) for a in args]) if isinstance(value, str) else ""
-            raise ConfigurationError(
-                f"must be one of {', '.join(repr(a) for a in args)}, got {_show(value)}{hint}",
-                path,
-            )
-        return value
+        return check_choice(value, path, args)
     if origin is tuple:
         if not isinstance(value, list):
             raise wrong()
@@ -757,7 +613,7 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
             return tuple(_convert(v, args[0], f"{path}[{j}]") for j, v in enumerate(value))
         if len(value) != len(args):
             raise ConfigurationError(
-                f"must be {_describe(tp)}, got {len(value)} elements: {_show(value)}", path
+                f"must be {_describe(tp)}, got {len(value)} elements: {show(value)}", path
             )
         return tuple(
             _convert(v, a, f"{path}[{j}]") for j, (v, a) in enumerate(zip(value, args, strict=True))
@@ -781,9 +637,9 @@ def _mpc_fields() -> dict[str, Any]:
 
 
 def _parse_mpc(raw: Mapping[str, Any]) -> MPCSettings:
-    sec = _table(raw, "mpc", "", required=False) or {}
+    sec = table_at(raw, "mpc", "", required=False) or {}
     fields = _mpc_fields()
-    _check_keys(sec, list(fields), "mpc", "key")
+    check_keys(sec, list(fields), "mpc", "key")
     kwargs = {key: _convert(value, fields[key], f"mpc.{key}") for key, value in sec.items()}
     try:
         mpc = MPCSettings(**kwargs)
@@ -796,17 +652,17 @@ def _parse_mpc(raw: Mapping[str, Any]) -> MPCSettings:
         if getattr(mpc, name) > _MAX_HORIZON:
             raise ConfigurationError(
                 f"must be at most {_MAX_HORIZON} samples (a sanity bound), got "
-                f"{_show(getattr(mpc, name))}",
+                f"{show(getattr(mpc, name))}",
                 f"mpc.{name}",
             )
     return mpc
 
 
 def _parse_solver(raw: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
-    sec = _table(raw, "solver", "", required=False)
+    sec = table_at(raw, "solver", "", required=False)
     if sec is None:
         return DEFAULT_SOLVER, {}
-    _check_keys(sec, _SOLVER_KEYS, "solver", "key")
+    check_keys(sec, _SOLVER_KEYS, "solver", "key")
     if "name" not in sec:
         raise ConfigurationError(
             f"missing required key (allowed: {', '.join(registry.solvers.names())})",
@@ -814,7 +670,7 @@ def _parse_solver(raw: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
         )
     name = sec["name"]
     _registered(registry.solvers, "solver", name, "solver.name", load=False)
-    options = _table(sec, "options", "solver", required=False) or {}
+    options = table_at(sec, "options", "solver", required=False) or {}
     return name, copy.deepcopy(options)
 
 
@@ -822,12 +678,12 @@ def _parse_workspace(
     raw: Mapping[str, Any], model: Any, names: Sequence[str], states: np.ndarray
 ) -> Workspace:
     """The optional ``[workspace]`` table; every UAV must start inside the bounds."""
-    sec = _table(raw, "workspace", "", required=False)
+    sec = table_at(raw, "workspace", "", required=False)
     if sec is None:
         return UNBOUNDED
-    _check_keys(sec, WORKSPACE_KEYS, "workspace", "key")
+    check_keys(sec, WORKSPACE_KEYS, "workspace", "key")
     sides = {
-        key: _float_value(sec[key], f"workspace.{key}", bound=_MAX_COORD_M)
+        key: float_value(sec[key], f"workspace.{key}", bound=_MAX_COORD_M)
         for key in WORKSPACE_KEYS
         if key in sec
     }
@@ -875,9 +731,9 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
     """
     try:
         if not isinstance(raw, Mapping):
-            raise ConfigurationError(f"must be a TOML document (a table), got {_tname(raw)}")
+            raise ConfigurationError(f"must be a TOML document (a table), got {type_name(raw)}")
         _check_integers(raw, "")
-        _check_keys(raw, _SECTIONS, "", "section")
+        check_keys(raw, _SECTIONS, "", "section")
         name, description, duration, dt, seed = _parse_header(raw)
         model = _parse_model(raw)
         leader = _parse_leader(raw, duration, dt)
@@ -886,12 +742,12 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Sce
         obstacles = _parse_obstacles(raw)
         mpc = _parse_mpc(raw)
         solver_name, solver_options = _parse_solver(raw)
-        sec = _table(raw, "faults", "", required=False)
+        sec = table_at(raw, "faults", "", required=False)
         faults = FaultSettings.from_config(sec) if sec is not None else FaultSettings()
         workspace = _parse_workspace(raw, model, uav_names, states)
     except ConfigurationError as exc:
-        path = _one_line(exc.path) if exc.path else None
-        raise ConfigurationError(_one_line(exc.reason), path, source) from None
+        path = one_line(exc.path) if exc.path else None
+        raise ConfigurationError(one_line(exc.reason), path, source) from None
     return Scenario(
         name=name,
         description=description,
@@ -982,7 +838,7 @@ def _apply_override(raw: dict[str, Any], key: str, tokens: list[str | int], valu
                 key,
                 _OVERRIDE_SOURCE,
             )
-        walked = _join(walked, tok)
+        walked = join(walked, tok)
         if last:
             node[tok] = value
         elif tok not in node:
@@ -1065,8 +921,8 @@ def scenario_from_table(
             key, tokens, value = _parse_override(item)
             _apply_override(raw, key, tokens, value)
         except ConfigurationError as exc:
-            path = _one_line(exc.path) if exc.path else None
-            raise ConfigurationError(_one_line(exc.reason), path, exc.source) from None
+            path = one_line(exc.path) if exc.path else None
+            raise ConfigurationError(one_line(exc.reason), path, exc.source) from None
         keys.append(key.replace(" ", ""))
     try:
         return scenario_from_dict(raw, source)
@@ -1100,7 +956,7 @@ def shipped_scenario_text(name: str) -> str:
     names = shipped_scenarios()
     if name not in names:
         raise ConfigurationError(
-            f"no shipped scenario named '{name}'{_suggest(name, names)} "
+            f"no shipped scenario named '{name}'{suggest(name, names)} "
             f"(allowed: {', '.join(names)}; or give a path to a .toml file)"
         )
     return (_scenario_dir() / f"{name}.toml").read_text(encoding="utf-8")
@@ -1288,7 +1144,7 @@ def _emit(lines: list[str], header: str, table: Mapping[str, Any], array: bool =
         else:
             lines.append(f"{_toml_key(k)} = {_toml_inline(v)}")
     for k, v in nested:  # file order; only the plain keys must precede the sub-tables
-        sub = _join(header, _toml_key(k))
+        sub = join(header, _toml_key(k))
         if isinstance(v, dict):
             _emit(lines, sub, v)
         else:
@@ -1302,8 +1158,16 @@ def dump_scenario(s: Scenario) -> str:
     Floats are written as floats and infinite heights as ``inf``; the text is stable
     (``dump(parse(dump(s))) == dump(s)``). Comments of the original file are not kept.
     """
-    lines = [f"# swarmpc scenario '{s.name}' (written by swarmpc; units in the key names)"]
-    _emit(lines, "", scenario_to_dict(s))
+    head = f"# swarmpc scenario '{s.name}' (written by swarmpc; units in the key names)"
+    return table_to_toml(scenario_to_dict(s), head)
+
+
+def table_to_toml(table: Mapping[str, Any], comment: str = "") -> str:
+    """TOML text of a TOML-shaped table in the layout of the shipped scenarios (a section
+    per table, ``[[uavs]]`` per entry, matrices one row a line), after the ``comment``
+    lines (already ``#``-prefixed)."""
+    lines = comment.splitlines()
+    _emit(lines, "", table)
     return "\n".join(lines) + "\n"
 
 
@@ -1326,7 +1190,7 @@ def summary(s: Scenario) -> str:
         + " s"
         for i, p in enumerate(s.formation.phases)
     )
-    opts = ", ".join(f"{k}={_show(v)}" for k, v in s.solver_options.items()) or "defaults"
+    opts = ", ".join(f"{k}={show(v)}" for k, v in s.solver_options.items()) or "defaults"
     m = s.mpc
     lines = [
         f"scenario   {s.name}" + (f": {s.description}" if s.description else ""),

@@ -114,6 +114,7 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_choice, check_flag, check_integer, check_number
 
 _KEYS = (
     "packet_loss",
@@ -130,10 +131,6 @@ _KEYS = (
     "seed",
 )
 _STALE_WORDS = {"reachable": 1.0, "none": 0.0}
-
-
-def _number(v: Any) -> bool:
-    return not isinstance(v, bool) and isinstance(v, int | float)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -154,46 +151,26 @@ class FaultSettings:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        p = self.packet_loss
-        if not _number(p) or not 0.0 <= p <= 1.0:
-            raise ConfigurationError(f"must be a number in [0, 1], got {p!r}", "packet_loss")
+        check_number(self.packet_loss, "packet_loss", lo=0.0, hi=1.0)
         for key, lo in (("delay_steps", 0), ("max_plan_age_steps", 1), ("seed", 0)):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ConfigurationError(f"must be an integer >= {lo}, got {v!r}", key)
-        s = self.position_noise_m
-        if not _number(s) or not (math.isfinite(s) and s >= 0):
-            raise ConfigurationError(f"must be a finite number >= 0, got {s!r}", "position_noise_m")
-        b = self.noise_bound_sigmas
-        if not _number(b) or not (math.isfinite(b) and b > 0):
-            raise ConfigurationError(
-                f"must be a finite number > 0, got {b!r}", "noise_bound_sigmas"
-            )
+            check_integer(getattr(self, key), key, lo)
+        check_number(self.position_noise_m, "position_noise_m", lo=0.0)
+        check_number(self.noise_bound_sigmas, "noise_bound_sigmas", lo=0.0, strict_lo=True)
         m = self.stale_margin
-        if not (m in _STALE_WORDS or (_number(m) and math.isfinite(m) and m >= 0)):
-            raise ConfigurationError(
-                f'must be "reachable", "none" or a number >= 0, got {m!r}', "stale_margin"
-            )
-        c = self.stale_margin_cap_m
-        if not _number(c) or math.isnan(c) or c < 0:
-            raise ConfigurationError(
-                f"must be a number >= 0 (inf: no cap), got {c!r}", "stale_margin_cap_m"
-            )
-        if not isinstance(self.launch_exchange, bool):
-            raise ConfigurationError(
-                f"must be true or false, got {self.launch_exchange!r}", "launch_exchange"
-            )
-        h = self.priority_hold_m
-        if not _number(h) or not (math.isfinite(h) and h >= 0):
-            raise ConfigurationError(f"must be a finite number >= 0, got {h!r}", "priority_hold_m")
-        if self.mutual_margin not in ("closing", "off"):
-            raise ConfigurationError(
-                f'must be "closing" or "off", got {self.mutual_margin!r}', "mutual_margin"
-            )
-        if self.margin_growth not in ("held", "free"):
-            raise ConfigurationError(
-                f'must be "held" or "free", got {self.margin_growth!r}', "margin_growth"
-            )
+        if not (isinstance(m, str) and m in _STALE_WORDS):
+            try:
+                check_number(m, "stale_margin", lo=0.0)
+            except ConfigurationError:
+                raise ConfigurationError(
+                    f'must be "reachable", "none" or a number >= 0, got {m!r}', "stale_margin"
+                ) from None
+        check_number(
+            self.stale_margin_cap_m, "stale_margin_cap_m", lo=0.0, allow_inf=True, why="inf: no cap"
+        )
+        check_flag(self.launch_exchange, "launch_exchange")
+        check_number(self.priority_hold_m, "priority_hold_m", lo=0.0)
+        check_choice(self.mutual_margin, "mutual_margin", ("closing", "off"))
+        check_choice(self.margin_growth, "margin_growth", ("held", "free"))
         if self.delay_steps >= self.max_plan_age_steps:
             raise ConfigurationError(
                 f"must be below max_plan_age_steps ({self.max_plan_age_steps}), got "

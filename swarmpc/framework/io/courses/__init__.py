@@ -143,13 +143,19 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import difflib
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import (
+    check_count,
+    check_finite,
+    check_names,
+    set_field,
+    unknown,
+)
 from swarmpc.framework.io.courses.base import (
     HEADING_DEG,
     MAX_COURSE_UAVS,
@@ -159,16 +165,7 @@ from swarmpc.framework.io.courses.base import (
     assemble,
     schedule,
 )
-from swarmpc.framework.io.courses.layout import (
-    Corridor,
-    check_count,
-    check_finite,
-    check_names,
-    leader_table,
-    place_uavs,
-    set_field,
-    virtual_leader,
-)
+from swarmpc.framework.io.courses.layout import Corridor, leader_table, place_uavs, virtual_leader
 from swarmpc.framework.io.courses.placed import (
     MOVER_TYPES,
     ForestParams,
@@ -253,11 +250,7 @@ def family_parameters(family: str) -> list[str]:
 
 def _family(family: Any) -> str:
     if family not in FAMILIES:
-        close = difflib.get_close_matches(str(family), FAMILIES, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise ConfigurationError(
-            f"unknown course family {family!r} (allowed: {', '.join(FAMILIES)}){hint}", "family"
-        )
+        raise ConfigurationError(unknown("course family", FAMILIES, family, named=True), "family")
     return family
 
 
@@ -266,9 +259,8 @@ def _split(family: str, params: Mapping[str, Any]) -> dict[type, Any]:
     allowed = family_parameters(family)
     for key in params:
         if key not in allowed:
-            close = difflib.get_close_matches(str(key), allowed, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ConfigurationError(f"unknown parameter of the {family} family{hint}", str(key))
+            what = f"parameter of the {family} family"
+            raise ConfigurationError(unknown(what, allowed, key, listed=False), str(key))
     out = {}
     for cls in _FAMILY_PARAMS[family]:
         names = {f.name for f in dataclasses.fields(cls)}

@@ -17,17 +17,15 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_finite, check_names, set_field
 from swarmpc.framework.io.courses.layout import (
     LATTICES,
     assign_slots,
     check_duration,
-    check_finite,
-    check_names,
     check_start_geometry,
     column_offsets,
     formation_phases,
     lattice_offsets,
-    set_field,
 )
 
 __all__ = [

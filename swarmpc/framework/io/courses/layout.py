@@ -12,15 +12,13 @@ places obstacles under these rules (:func:`place_by_rejection`). Units: m, s, de
 
 from __future__ import annotations
 
-import dataclasses
-import difflib
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.core import registry
+from swarmpc.framework.core import registry, schema
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.io.scenario import DEFAULT_MODEL
 from swarmpc.framework.mission.formation import desired_positions
@@ -32,11 +30,7 @@ __all__ = [
     "PATH_CHECK_STEP_M",
     "Corridor",
     "assign_slots",
-    "check_count",
     "check_duration",
-    "check_finite",
-    "check_names",
-    "check_pair",
     "check_start_geometry",
     "column_offsets",
     "default_model",
@@ -44,13 +38,29 @@ __all__ = [
     "formation_phases",
     "lattice_offsets",
     "leader_table",
-    "make_params",
     "path_points",
     "place_by_rejection",
     "place_uavs",
-    "set_field",
     "virtual_leader",
 ]
+
+#: the parameter checks this module held before the schema vocabulary
+#: (:mod:`swarmpc.framework.core.schema`) did; still importable from here
+_MOVED_TO_SCHEMA = (
+    "check_count",
+    "check_finite",
+    "check_names",
+    "check_pair",
+    "make_params",
+    "set_field",
+)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _MOVED_TO_SCHEMA:
+        return getattr(schema, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: lattices of the formation phases
 LATTICES = ("wedge", "grid", "ring")
@@ -61,91 +71,9 @@ PATH_CHECK_STEP_M = 0.25
 #: rounding of generated positions (m) and the separation it may cost (two points, m)
 _POS_DECIMALS = 3
 _ROUNDING_SLACK_M = 0.002
-_P = TypeVar("_P")
 
 
 # --------------------------------------------------------------------------- parameter checks
-
-
-def set_field(obj: Any, name: str, value: Any) -> None:
-    """Set ``name`` on a frozen dataclass from its ``__post_init__`` (normalised values)."""
-    object.__setattr__(obj, name, value)
-
-
-def check_finite(
-    obj: Any, name: str, lo: float | None = None, strict: bool = False, why: str | None = None
-) -> float:
-    """``obj.name`` as a float, finite and ``>= lo`` (``> lo`` when ``strict``).
-
-    Raises
-    ------
-    ConfigurationError
-        Path ``name``; the message states the bound (and ``why``, e.g. ``"R^p"``).
-    """
-    v = getattr(obj, name)
-    ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
-    if ok and lo is not None:
-        ok = v > lo if strict else v >= lo
-    if not ok:
-        bound = "" if lo is None else f" {'>' if strict else '>='} {lo:g}"
-        if why:
-            bound += f" ({why})"
-        raise ConfigurationError(f"must be a finite number{bound}, got {v!r}", name)
-    return float(v)
-
-
-def check_pair(obj: Any, name: str, lo: float, hi: float, strict_lo: bool = False) -> tuple:
-    """``obj.name`` as a finite ``(low, high)`` with ``lo <= low <= high <= hi``.
-
-    Raises
-    ------
-    ConfigurationError
-        Path ``name``, naming the allowed range.
-    """
-    v = getattr(obj, name)
-    rng = f"({lo:g} < low" if strict_lo else f"({lo:g} <= low"
-    rng += " <= high)" if math.isinf(hi) else f" <= high <= {hi:g})"
-    try:
-        a, b = (float(x) for x in v)
-        ok = all(not isinstance(x, bool) for x in v)
-    except (TypeError, ValueError):
-        ok = False
-    if ok:
-        ok = (a > lo if strict_lo else a >= lo) and a <= b <= hi and math.isfinite(b)
-    if not ok:
-        raise ConfigurationError(f"must be a pair (low, high) {rng}, got {v!r}", name)
-    return (a, b)
-
-
-def check_names(obj: Any, name: str, allowed: Sequence[str]) -> tuple[str, ...]:
-    """``obj.name`` (a name or a sequence of names) as a tuple of entries of ``allowed``.
-
-    Raises
-    ------
-    ConfigurationError
-        Path ``name``: empty, or an unknown entry (with the allowed ones and a suggestion).
-    """
-    v = getattr(obj, name)
-    items = (v,) if isinstance(v, str) else tuple(v)
-    if not items:
-        raise ConfigurationError(f"must name at least one of {', '.join(allowed)}", name)
-    for item in items:
-        if item not in allowed:
-            close = difflib.get_close_matches(str(item), allowed, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ConfigurationError(
-                f"unknown entry {item!r} (allowed: {', '.join(allowed)}){hint}", name
-            )
-    return items
-
-
-def check_count(value: Any, name: str, lo: int, hi: int, hi_text: str | None = None) -> int:
-    """``value`` as an integer in ``[lo, hi]`` (ConfigurationError with path ``name``)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-        raise ConfigurationError(
-            f"must be an integer in [{lo}, {hi_text or hi}], got {value!r}", name
-        )
-    return int(value)
 
 
 def check_duration(p: Any, duration_s: float) -> None:
@@ -190,23 +118,6 @@ def check_start_geometry(p: Any, rp: float) -> None:
             f"m/s, got {p.speed_mps!r}",
             "speed_mps",
         )
-
-
-def make_params(cls: type[_P], params: Mapping[str, Any], what: str = "generator") -> _P:
-    """``cls(**params)`` after refusing keys that are not fields of the dataclass ``cls``.
-
-    Raises
-    ------
-    ConfigurationError
-        Path: the unknown key, with a did-you-mean suggestion; or the field's own check.
-    """
-    fields = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
-    for key in params:
-        if key not in fields:
-            close = difflib.get_close_matches(key, fields, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ConfigurationError(f"unknown {what} parameter{hint}", key)
-    return cls(**params)
 
 
 def default_model() -> Any:

@@ -16,15 +16,9 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_finite, check_pair, set_field
 from swarmpc.framework.io.courses.base import SIZE_DECIMALS, Context
-from swarmpc.framework.io.courses.layout import (
-    MAX_PLACEMENT_ATTEMPTS,
-    Corridor,
-    check_finite,
-    check_pair,
-    place_by_rejection,
-    set_field,
-)
+from swarmpc.framework.io.courses.layout import MAX_PLACEMENT_ATTEMPTS, Corridor, place_by_rejection
 
 __all__ = ["ForestParams", "MoverParams", "MOVER_TYPES", "place_movers", "place_trees"]
 

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.framework.core.schema import check_finite, check_pair, set_field
 from swarmpc.framework.io.courses.base import SIZE_DECIMALS, Context, Window
-from swarmpc.framework.io.courses.layout import check_finite, check_pair, set_field
 from swarmpc.obstacles.wall import MAX_OPENINGS
 
 __all__ = ["UrbanParams", "WallParams", "build_urban", "build_walls"]
