@@ -39,18 +39,18 @@ def judged_flight(overrides: list[str], solver: str, seed: int) -> dict[str, Any
     run = simulate(sc, seed=seed)
     wall = time.perf_counter() - t0
     m = run_metrics(run)
-    formed = {p["shape"]: p["formed_at"] for p in m["formed"]}
+    formed = {p["shape"]: p["formed_at"] for p in m.formed}
     return {
         "solver": solver,
         "seed": seed,
         "hexagon_s": formed.get("hexagon"),
         "triangle_s": formed.get("triangle"),
         "total_objective": summarise_run(run).metrics["total_objective"],
-        "certified": bool(m["certificate"]["certified"]),
-        "uncertified_steps": m["safety_layer"]["uncertified"],
-        "manoeuvres": m["safety_layer"]["manoeuvres"],
-        "formation_error_mean_m": m["formation_error_xy_mean_m"],
-        "solve_time_median_ms": 1e3 * m["solve_time_median_s"],
+        "certified": bool(m.certificate["certified"]),
+        "uncertified_steps": m.safety_layer["uncertified"],
+        "manoeuvres": m.safety_layer["manoeuvres"],
+        "formation_error_mean_m": m.formation_error_xy_mean_m,
+        "solve_time_median_ms": 1e3 * m.solve_time_median_s,
         "wall_s": wall,
     }
 

@@ -308,12 +308,12 @@ def _crossing(faults, duration=12.0):
 def test_stale_plans_of_a_crossing_neighbour_keep_the_separation():
     faults = {"packet_loss": 0.3, "delay_steps": 3}
     rp = PAPER.mpc.protection_radius
-    m = run_metrics(simulate(_crossing(faults)))
-    assert m["separation_violations"] == 0 and m["min_separation_m"] >= 2 * rp
+    m = run_metrics(simulate(_crossing(faults))).safety
+    assert m.separation_violations == 0 and m.min_separation_m >= 2 * rp
     # the same channel without the stale-plan margin flies into the protection zones
     # (measured: 11.4 m with the margin, 3.6 m without)
-    bare = run_metrics(simulate(_crossing({**faults, "stale_margin": "none"})))
-    assert bare["min_separation_m"] < 2 * rp < m["min_separation_m"] - 2.0
+    bare = run_metrics(simulate(_crossing({**faults, "stale_margin": "none"}))).safety
+    assert bare.min_separation_m < 2 * rp < m.min_separation_m - 2.0
 
 
 def test_a_closing_pair_keeps_the_margin_both_ways():

@@ -231,3 +231,47 @@ def test_figures_draw_the_bounds(tmp_path):
     assert all(math.isinf(v) for v in unbounded.scenario.workspace)
     top = plot_top_view(unbounded)
     assert not [p for p in top.axes[0].patches if isinstance(p, Rectangle)]
+
+
+def test_a_climb_target_under_a_ceiling_stays_in_the_altitude_band():
+    """The z term of a dome below a ceiling pulls to the band the workspace rows allow
+    (z_max - R^p), not through the ceiling (eq. 18's target clamped)."""
+    from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.io.scenario import scenario_from_table
+
+    def table(z_max):
+        seg = {"t_start_s": 0.0, "t_end_s": 1.0, "v_mps": 8.0, "yaw_rate_degps": 0.0,
+               "climb_rate_mps": 0.0}  # fmt: skip
+        start = {"x_m": 0.0, "y_m": 0.0, "z_m": 30.8, "v_mps": 8.0, "psi_deg": 0.0}
+        return {
+            "scenario": {"name": "dome", "duration_s": 1.0, "dt_s": 0.5, "seed": 1},
+            "leader": {**start, "lambda_mps": 0.0, "segments": [seg]},
+            "uavs": [{"name": "UAV1", **start}],
+            "formation": [
+                {"t_start_s": 0.0, "t_end_s": 1.0, "shape": "one", "offsets_m": [[0.0, 0.0, 0.0]]}
+            ],  # fmt: skip
+            "obstacles": [
+                {
+                    "kind": "hemisphere",
+                    "name": "dome",
+                    "x_m": 0.0,
+                    "y_m": 60.0,
+                    "z_m": 0.0,
+                    "radius_m": 40.0,
+                }
+            ],  # fmt: skip
+            "workspace": {"z_min_m": 0.0, "z_max_m": z_max},
+        }
+
+    def targets(z_max):
+        seen = []
+        simulate(
+            scenario_from_table(table(z_max)),
+            problem_hook=lambda p, meta: seen.append(p.oz[:, 1]),  # (on, target, w, drift)
+        )
+        return np.concatenate(seen)
+
+    rp = 2.0
+    assert np.all(targets(33.0) <= 33.0 - rp + 1e-12)
+    free = targets(1000.0)  # the same climb without the ceiling asks for more
+    assert free.max() > 33.0 - rp

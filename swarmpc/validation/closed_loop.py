@@ -122,25 +122,26 @@ def summarise_run(run: Any) -> LoopRun:
     times = run.solve_time[:K]  # (K, n_uav), s
     later = times[1:] if K > 1 else times  # step 0 includes the one-time compilation
     m = run_metrics(run)
+    f = m.safety
     violating = int(np.sum(run.violation[:K] > VIOLATION_TOLERANCE))
     metrics = {
         "steps": K,
         "total_objective": float(objective.sum()),
         "solve_time_mean_ms": 1e3 * float(np.mean(later)) if K else float("nan"),
         "solve_time_max_ms": 1e3 * float(np.max(later)) if K else float("nan"),
-        "formation_error_xy_mean_m": m["formation_error_xy_mean_m"],
-        "formation_error_xy_max_m": m["formation_error_xy_max_m"],
-        "formation_error_xy_final_m": m["formation_error_xy_final_m"],
-        "formation_error_z_max_m": m["formation_error_z_max_m"],
-        "min_separation_m": m["min_separation_m"],
-        "separation_violations": m["separation_violations"],
-        "min_clearance_m": m["min_clearance_m"] if m["min_clearance_m"] is not None else np.inf,
-        "protection_zone_intrusions": m["protection_zone_intrusions"],
-        "collisions": m["collisions"],
-        "table5_violations": m["table5_violations"]["total"],
+        "formation_error_xy_mean_m": m.formation_error_xy_mean_m,
+        "formation_error_xy_max_m": m.formation_error_xy_max_m,
+        "formation_error_xy_final_m": m.formation_error_xy_final_m,
+        "formation_error_z_max_m": m.formation_error_z_max_m,
+        "min_separation_m": f.min_separation_m,
+        "separation_violations": f.separation_violations,
+        "min_clearance_m": f.min_clearance_m if f.min_clearance_m is not None else np.inf,
+        "protection_zone_intrusions": f.protection_zone_intrusions,
+        "collisions": f.collisions,
+        "table5_violations": f.table5_violations["total"],
         "violating_plans": violating,
-        "plan_violation_max": m["plan_violation_max"],
-        "fallbacks": int(sum(m["fallback_counts"].values())),
+        "plan_violation_max": m.plan_violation_max,
+        "fallbacks": int(sum(m.fallback_counts.values())),
         "wall_time_s": float(run.wall_time),
     }
     return LoopRun(
@@ -150,8 +151,8 @@ def summarise_run(run: Any) -> LoopRun:
         objective=np.asarray(objective, dtype=float),
         solve_time=times.mean(axis=1),
         metrics=metrics,
-        status_counts=dict(m["status_counts"]),
-        fallback_counts=dict(m["fallback_counts"]),
+        status_counts=dict(m.status_counts),
+        fallback_counts=dict(m.fallback_counts),
     )
 
 

@@ -112,16 +112,17 @@ SAFETY_COLUMNS = (
 
 def _metrics(run: Any) -> dict[str, Any]:
     m = run_metrics(run)
+    f = m.safety
     return {
-        "min_separation_m": m["min_separation_m"],
-        "separation_violations": m["separation_violations"],
-        "min_separation_along_steps_m": m["min_separation_along_steps_m"],
-        "separation_violations_along_steps": m["separation_violations_along_steps"],
-        "collisions": m["collisions"],
-        "min_clearance_m": m["min_clearance_m"],
-        "table5_violations": m["table5_violations"]["total"],
-        "formation_error_mean_m": m["formation_error_xy_mean_m"],
-        "formation_error_final_m": m["formation_error_xy_final_m"],
+        "min_separation_m": f.min_separation_m,
+        "separation_violations": f.separation_violations,
+        "min_separation_along_steps_m": f.min_separation_along_steps_m,
+        "separation_violations_along_steps": f.separation_violations_along_steps,
+        "collisions": f.collisions,
+        "min_clearance_m": f.min_clearance_m,
+        "table5_violations": f.table5_violations["total"],
+        "formation_error_mean_m": m.formation_error_xy_mean_m,
+        "formation_error_final_m": m.formation_error_xy_final_m,
         "infeasible_steps": int(sum(1 for row in run.status for s in row if s != "ok")),
     }
 

@@ -8,10 +8,132 @@ on the in-memory flight, so ``summary.json`` and the certificate of its director
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyFigures:
+    """The safety figures of one flight, read from its checks
+    (:func:`swarmpc.framework.analysis.verify.summary_figures`; lengths in m).
+
+    Attributes
+    ----------
+    collisions
+        Steps (k, UAV, obstacle) whose segment p(k) -> p(k+1) goes into an obstacle (a
+        sample inside counts for the steps on either side of it).
+    collisions_at_samples
+        Samples inside an obstacle.
+    deepest_penetration_m
+        Deepest point inside an obstacle along the steps (0 without a collision).
+    min_clearance_m, clearance_by_obstacle_m
+        Smallest clearance along the steps, overall and per obstacle name (None and {}
+        without obstacles).
+    min_clearance_at_samples_m
+        Smallest clearance at the samples.
+    protection_zone_intrusions, intrusion_growth_after_start
+        Samples closer than R^p to an obstacle, and those deeper than at the start.
+    min_separation_m, separation_violations
+        Smallest UAV-UAV distance at the samples and samples closer than 2 R^p (None and 0
+        for one UAV; :func:`run_metrics` writes inf for None).
+    min_separation_along_steps_m, separation_violations_along_steps
+        Smallest distance along the steps and steps closer than 2 R^p.
+    workspace_min_margin_m, workspace_violations, workspace_zone_intrusions
+        Smallest margin to a workspace bound (None when unbounded), samples outside the
+        bounds, samples within R^p of a bound.
+    table5_violations
+        The counts of :func:`table5_violations` by limit, with ``"total"``.
+    """
+
+    collisions: int
+    collisions_at_samples: int
+    deepest_penetration_m: float
+    min_clearance_m: float | None
+    clearance_by_obstacle_m: dict[str, float]
+    min_clearance_at_samples_m: float | None
+    protection_zone_intrusions: int
+    intrusion_growth_after_start: int
+    min_separation_m: float | None
+    separation_violations: int
+    min_separation_along_steps_m: float | None
+    separation_violations_along_steps: int
+    workspace_min_margin_m: float | None
+    workspace_violations: int
+    workspace_zone_intrusions: int
+    table5_violations: dict[str, int]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The figures by name, as ``summary.json`` holds them."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+@dataclasses.dataclass(frozen=True)
+class RunMetrics:
+    """The summary metrics of a closed-loop run (:func:`run_metrics`).
+
+    Attributes
+    ----------
+    safety
+        The safety figures (:class:`SafetyFigures`), those ``swarmpc verify`` recomputes.
+    safety_layer
+        :func:`safety_layer_counts` of the run's safety-layer verdicts.
+    certificate
+        :func:`swarmpc.framework.analysis.verify.certificate_summary` of the flight checks.
+    plan_violation_max
+        Largest summed hard-row violation of an applied plan (None without steps).
+    formation_error_xy_final_m, formation_error_xy_max_m, formation_error_xy_mean_m
+        Horizontal slot error (m) of the worst UAV at the end, the largest, and the mean over
+        samples and UAVs.
+    formation_error_z_final_m, formation_error_z_max_m
+        Vertical slot error (m) of the worst UAV at the end, and the largest.
+    formed, formation_gaps
+        :func:`formed_times` and :func:`formation_gaps`.
+    end_s, last_detection_s
+        Time (s) of the last sample, and of the last obstacle detection (None: none).
+    horizon_switches, horizon_values
+        Changes of N_p over the steps (eq. 23), and the values used.
+    solve_time_median_s, solve_time_p95_s, solve_time_max_s
+        Per UAV-step solve time (s; None without steps).
+    status_counts, fallback_counts
+        UAV-steps by solver status and by fallback of the chain.
+    communication
+        The channel statistics of a faulty link (None: perfect links).
+    """
+
+    safety: SafetyFigures
+    safety_layer: dict[str, Any]
+    certificate: dict[str, Any]
+    plan_violation_max: float | None
+    formation_error_xy_final_m: float
+    formation_error_xy_max_m: float
+    formation_error_xy_mean_m: float
+    formation_error_z_final_m: float
+    formation_error_z_max_m: float
+    formed: list[dict[str, Any]]
+    formation_gaps: list[dict[str, Any]]
+    end_s: float
+    last_detection_s: float | None
+    horizon_switches: int
+    horizon_values: list[int]
+    solve_time_median_s: float | None
+    solve_time_p95_s: float | None
+    solve_time_max_s: float | None
+    status_counts: dict[str, int]
+    fallback_counts: dict[str, int]
+    communication: Any = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metrics as ``summary.json`` holds them: flat, the safety figures after
+        ``safety_layer`` and before ``certificate``."""
+        out: dict[str, Any] = {"safety_layer": self.safety_layer, **self.safety.to_dict()}
+        for f in dataclasses.fields(self):
+            if f.name not in ("safety", "safety_layer"):
+                out[f.name] = getattr(self, f.name)
+        return out
 
 
 def table5_violations(
@@ -129,7 +251,7 @@ def formation_gaps(run: Any, threshold: float = 1.0, min_samples: int = 2) -> li
     return out
 
 
-def run_metrics(run: Any) -> dict:
+def run_metrics(run: Any) -> RunMetrics:
     """The summary metrics of a run (all from the recorded states and the one geometry).
 
     Parameters
@@ -139,14 +261,10 @@ def run_metrics(run: Any) -> dict:
 
     Returns
     -------
-    dict
-        The safety figures of :func:`swarmpc.framework.analysis.verify.summary_figures`
-        (``collisions`` counts the steps whose segment enters an obstacle, ``collisions_at_samples``
-        the samples inside one; lengths in m), ``certificate``
-        (:func:`swarmpc.framework.analysis.verify.certificate_summary` of the flight checks), then
-        the formation errors (m), formation times, horizon switches, solve times (s), status and
-        fallback counts and the communication statistics. ``min_separation_m`` is inf for a
-        single UAV.
+    RunMetrics
+        ``safety`` holds the figures of :func:`swarmpc.framework.analysis.verify.summary_figures`
+        (``min_separation_m`` inf for a single UAV); :meth:`RunMetrics.to_dict` is what
+        ``summary.json`` holds.
     """
     from swarmpc.framework.analysis.verify import (  # deferred: cycle metrics -> verify -> metrics
         certificate_summary,
@@ -154,13 +272,12 @@ def run_metrics(run: Any) -> dict:
         summary_figures,
     )
 
-    sc = run.scenario
     K = run.steps_done
     st = run.states[: K + 1]
-    checks, recorded = flight_checks(sc, run.times[: K + 1], st, run.controls[:K])
+    checks, recorded = flight_checks(run.scenario, run.times[: K + 1], st, run.controls[:K])
     safety = summary_figures(recorded)
-    if safety["min_separation_m"] is None:
-        safety["min_separation_m"] = float("inf")
+    if safety.min_separation_m is None:
+        safety = dataclasses.replace(safety, min_separation_m=math.inf)
     e_xy, e_z = formation_errors(run)
     st_t = run.solve_time[:K]
     statuses: dict[str, int] = {}
@@ -173,29 +290,29 @@ def run_metrics(run: Any) -> dict:
             if f is not None:
                 fallbacks[f] = fallbacks.get(f, 0) + 1
     switches = int(np.sum(np.diff(run.horizon[:K], axis=0) != 0)) if K > 1 else 0
-    return {
-        "safety_layer": safety_layer_counts(run.safety[:K]),
-        **safety,
-        "certificate": certificate_summary(checks),
-        "plan_violation_max": float(np.nanmax(run.violation[:K])) if K else None,
-        "formation_error_xy_final_m": float(e_xy[-1].max()),
-        "formation_error_xy_max_m": float(e_xy.max()),
-        "formation_error_xy_mean_m": float(e_xy.mean()),
-        "formation_error_z_final_m": float(np.abs(e_z[-1]).max()),
-        "formation_error_z_max_m": float(np.abs(e_z).max()),
-        "formed": formed_times(run),
-        "formation_gaps": formation_gaps(run),
-        "end_s": float(run.times[K]),
-        "last_detection_s": last_detection_time(run),
-        "horizon_switches": switches,
-        "horizon_values": sorted({int(h) for h in np.unique(run.horizon[:K])}) if K else [],
-        "solve_time_median_s": float(np.nanmedian(st_t)) if K else None,
-        "solve_time_p95_s": float(np.nanpercentile(st_t, 95)) if K else None,
-        "solve_time_max_s": float(np.nanmax(st_t)) if K else None,
-        "status_counts": statuses,
-        "fallback_counts": fallbacks,
-        "communication": getattr(run, "comm", None),
-    }
+    return RunMetrics(
+        safety=safety,
+        safety_layer=safety_layer_counts(run.safety[:K]),
+        certificate=certificate_summary(checks),
+        plan_violation_max=float(np.nanmax(run.violation[:K])) if K else None,
+        formation_error_xy_final_m=float(e_xy[-1].max()),
+        formation_error_xy_max_m=float(e_xy.max()),
+        formation_error_xy_mean_m=float(e_xy.mean()),
+        formation_error_z_final_m=float(np.abs(e_z[-1]).max()),
+        formation_error_z_max_m=float(np.abs(e_z).max()),
+        formed=formed_times(run),
+        formation_gaps=formation_gaps(run),
+        end_s=float(run.times[K]),
+        last_detection_s=last_detection_time(run),
+        horizon_switches=switches,
+        horizon_values=sorted({int(h) for h in np.unique(run.horizon[:K])}) if K else [],
+        solve_time_median_s=float(np.nanmedian(st_t)) if K else None,
+        solve_time_p95_s=float(np.nanpercentile(st_t, 95)) if K else None,
+        solve_time_max_s=float(np.nanmax(st_t)) if K else None,
+        status_counts=statuses,
+        fallback_counts=fallbacks,
+        communication=getattr(run, "comm", None),
+    )
 
 
 def safety_layer_counts(verdicts: Sequence[Sequence[str | None]]) -> dict[str, Any]:

@@ -154,7 +154,7 @@ def write_results(run: RunResult, directory: str | os.PathLike) -> Path:
         "n_uav": run.scenario.n_uav,
         "steps": run.steps_done,
         "interrupted": run.interrupted,
-        **run_metrics(run),
+        **run_metrics(run).to_dict(),
         "wall_time_s": run.wall_time,
         "first_step_s": run.first_step_time,
         "versions": versions(),

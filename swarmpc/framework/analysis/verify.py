@@ -130,7 +130,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmpc.framework.analysis.metrics import intrusion_growth, table5_violations
+from swarmpc.framework.analysis.metrics import SafetyFigures, intrusion_growth, table5_violations
 from swarmpc.framework.analysis.results import (
     atomic_write,
     json_ready,
@@ -1108,7 +1108,7 @@ def flight_checks(
     return checks, {c.name: c for c in recorded}
 
 
-def summary_figures(checks: Mapping[str, Check]) -> dict[str, Any]:
+def summary_figures(checks: Mapping[str, Check]) -> SafetyFigures:
     """The safety figures of ``summary.json``, read from the checks of one flight.
 
     Parameters
@@ -1118,58 +1118,38 @@ def summary_figures(checks: Mapping[str, Check]) -> dict[str, Any]:
 
     Returns
     -------
-    dict
-        ``collisions``
-            Steps (k, UAV, obstacle) whose segment p(k) -> p(k+1) goes deeper than
-            :data:`CLEARANCE_TOL` into the obstacle (``clearance_continuous``: a sample inside
-            counts for the steps on either side of it).
-        ``collisions_at_samples``
-            Samples inside an obstacle (``clearance_sampled``).
-        ``deepest_penetration_m``
-            Deepest point inside an obstacle along the steps (m; 0 without a collision).
-        ``min_clearance_m``, ``clearance_by_obstacle_m``
-            Smallest clearance along the steps (m), overall and per obstacle (None and {}
-            without obstacles).
-        ``min_clearance_at_samples_m``
-            Smallest clearance at the samples (m).
-        ``protection_zone_intrusions``, ``intrusion_growth_after_start``
-            Samples closer than R^p to an obstacle, and those deeper than at the start
-            (``protection_zone``, tolerance :data:`METRICS_TOL`).
-        ``min_separation_m``, ``separation_violations``
-            Smallest UAV-UAV distance at the samples (m) and samples closer than 2 R^p
-            (``separation_sampled``; None and 0 for one UAV).
-        ``min_separation_along_steps_m``, ``separation_violations_along_steps``
-            Smallest distance along the steps (m) and steps closer than 2 R^p
-            (``separation_continuous``).
-        ``workspace_min_margin_m``, ``workspace_violations``, ``workspace_zone_intrusions``
-            Smallest margin to a workspace bound (m; None when unbounded), samples outside
-            the bounds, samples within R^p of a bound (``workspace``).
-        ``table5_violations``
-            The counts of :func:`swarmpc.framework.analysis.metrics.table5_violations` (``table5``).
+    SafetyFigures
+        ``collisions`` from ``clearance_continuous`` (steps deeper than
+        :data:`CLEARANCE_TOL` into an obstacle), ``collisions_at_samples`` from
+        ``clearance_sampled``, the protection-zone counts from ``protection_zone``
+        (tolerance :data:`METRICS_TOL`), the separations from ``separation_sampled`` and
+        ``separation_continuous``, the workspace figures from ``workspace`` and Table 5 from
+        ``table5`` (:class:`~swarmpc.framework.analysis.metrics.SafetyFigures` says what each
+        field holds).
     """
     cs, cc = checks["clearance_sampled"], checks["clearance_continuous"]
     sep, sep_c = checks["separation_sampled"], checks["separation_continuous"]
     pz, ws = checks["protection_zone"].detail, checks["workspace"].detail
-    return {
-        "collisions": int(cc.detail.get("penetrating_steps", 0)),
-        "collisions_at_samples": int(cs.detail.get("collisions", 0)),
-        "deepest_penetration_m": float(cc.detail.get("deepest_penetration_m", 0.0)),
-        "min_clearance_m": cc.worst if cc.worst is not None else cs.worst,
-        "clearance_by_obstacle_m": dict(
+    return SafetyFigures(
+        collisions=int(cc.detail.get("penetrating_steps", 0)),
+        collisions_at_samples=int(cs.detail.get("collisions", 0)),
+        deepest_penetration_m=float(cc.detail.get("deepest_penetration_m", 0.0)),
+        min_clearance_m=cc.worst if cc.worst is not None else cs.worst,
+        clearance_by_obstacle_m=dict(
             cc.detail.get("by_obstacle_m") or cs.detail.get("by_obstacle_m", {})
         ),
-        "min_clearance_at_samples_m": cs.worst,
-        "protection_zone_intrusions": int(pz.get("intrusions", 0)),
-        "intrusion_growth_after_start": int(pz.get("growth_samples_metrics_rule", 0)),
-        "min_separation_m": sep.worst,
-        "separation_violations": int(sep.detail.get("violations_metrics_rule", 0)),
-        "min_separation_along_steps_m": sep_c.worst if sep_c.worst is not None else sep.worst,
-        "separation_violations_along_steps": int(sep_c.detail.get("steps_below", 0)),
-        "workspace_min_margin_m": ws.get("min_margin_m"),
-        "workspace_violations": int(ws.get("samples_outside", 0)),
-        "workspace_zone_intrusions": int(ws.get("zone_intrusions", 0)),
-        "table5_violations": dict(checks["table5"].detail["violations"]),
-    }
+        min_clearance_at_samples_m=cs.worst,
+        protection_zone_intrusions=int(pz.get("intrusions", 0)),
+        intrusion_growth_after_start=int(pz.get("growth_samples_metrics_rule", 0)),
+        min_separation_m=sep.worst,
+        separation_violations=int(sep.detail.get("violations_metrics_rule", 0)),
+        min_separation_along_steps_m=sep_c.worst if sep_c.worst is not None else sep.worst,
+        separation_violations_along_steps=int(sep_c.detail.get("steps_below", 0)),
+        workspace_min_margin_m=ws.get("min_margin_m"),
+        workspace_violations=int(ws.get("samples_outside", 0)),
+        workspace_zone_intrusions=int(ws.get("zone_intrusions", 0)),
+        table5_violations=dict(checks["table5"].detail["violations"]),
+    )
 
 
 def certificate_summary(checks: Sequence[Check]) -> dict[str, Any]:
@@ -1222,7 +1202,7 @@ def _summary_agreement(
         return {"summary.json": {"summary": exc.reason, "verified": "a JSON object"}}
     if summary is None:
         return {}
-    figures = json_ready(summary_figures(recorded))
+    figures = json_ready(summary_figures(recorded).to_dict())
     figures["table5_violations"] = figures["table5_violations"]["total"]
     verdict = certificate_summary(checks)
     figures["certificate.certified"] = verdict["certified"]

@@ -976,13 +976,18 @@ class UAVController:
             clear_idx.append(j)
             clear_flags.append((1.0, margin, 1.0 if getattr(o, "convex", False) else 0.0))
             motion.append((*o.displacement(t), *(o.velocity * self.dt)))
+        ws = self._workspace_bounds(p0)
         xy, xy_drift, zt, z_drift = [], [], [], []  # active terms, their motion per step
         for o, a in zip(self.obstacles, acts, strict=True):
             if a.xy_term is not None:
                 xy.append(a.xy_term)
                 xy_drift.append(o.velocity[:2] * self.dt)
             if a.z_term is not None:
-                zt.append(a.z_term)
+                # the target altitude of eqs. 13, 15, 18 kept inside the altitude band the
+                # workspace rows allow (docs/safety.md, "Workspace"): a climb over an obstacle
+                # under a ceiling pulls to the ceiling band, not through it (no-op unbounded)
+                target, weight = a.z_term
+                zt.append((min(max(target, ws[4]), ws[5]), weight))
                 z_drift.append(o.velocity[2] * self.dt)
         # higher-priority neighbours that can interact (eqs. 19-20, hard separation along
         # each step): this UAV is within s step_reach of p0 at step s, so a plan q with
@@ -1010,7 +1015,7 @@ class UAVController:
             "ref": ref,
             "horizon": horizon,
             "safety_horizon": ns,
-            "workspace": self._workspace_bounds(p0),
+            "workspace": ws,
             "clear_kinds": [self._obs_kinds[j] for j in clear_idx],
             "clear_params": self._obs_params[clear_idx] if clear_idx else None,
             "clear_flags": np.array(clear_flags) if clear_flags else None,
