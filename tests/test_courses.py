@@ -489,3 +489,32 @@ def test_stress_courses_load_and_are_what_their_script_writes(tmp_path):
         assert new.get("mpc", {}).get("horizon_short") == old.get("mpc", {}).get("horizon_short")
         sc = load_scenario(str(shipped))
         assert sc.duration > 0
+
+
+ADVERSARIAL_DIR = COURSE_DIR.parent / "adversarial"
+
+
+def test_adversarial_courses_are_what_their_script_writes_and_start_clear(tmp_path):
+    """validation/adversarial holds what its make_courses.py writes, every file loads, and no
+    UAV starts inside an obstacle's protection zone or within 2 R^p of another UAV."""
+    import importlib.util
+
+    from swarmpc.framework.io.scenario import load_scenario
+
+    spec = importlib.util.spec_from_file_location(
+        "adversarial_courses", ADVERSARIAL_DIR / "make_courses.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    written = mod.main(tmp_path)
+    assert len(written) == len(list(ADVERSARIAL_DIR.glob("*.toml"))) >= 9
+    for fresh in written:
+        shipped = ADVERSARIAL_DIR / fresh.name
+        assert fresh.read_text() == shipped.read_text(), fresh.name
+        sc = load_scenario(str(shipped))
+        rp = sc.mpc.protection_radius
+        pos, _ = sc.model.kinematics(sc.initial_states)
+        for o in sc.obstacles:
+            assert np.all(o.signed_distance(pos) > rp), (fresh.name, o.name)
+        gaps = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + np.eye(len(pos)) * 1e9
+        assert gaps.min() >= 2 * rp, fresh.name

@@ -61,7 +61,9 @@ def test_spread_swarm_culls_far_neighbours_and_matches_unculled(monkeypatch):
 
 
 def test_dependencies_equal_a_brute_force_search():
-    sc = scenario_from_dict(generate_scenario(40, 0, seed=3, slot_spacing_m=25.0))
+    # a lattice wide enough that some UAVs are farther apart than the interaction radius
+    # (2 x the reach over the 9 s safety horizon + the activation distance, ~290 m)
+    sc = scenario_from_dict(generate_scenario(40, 0, seed=3, slot_spacing_m=60.0))
     from swarmpc.framework.control.simulator import make_solver
 
     ctrl = SwarmController(
@@ -92,7 +94,7 @@ def test_dependencies_equal_a_brute_force_search():
             if ranks[j] > ranks[i] and np.linalg.norm(pos[i] - pos[j]) <= radius + 1e-9
         ]
         assert below[i] == sorted(lower)
-    # the 25 m lattice leaves some UAVs independent of each other
+    # the 60 m lattice leaves some UAVs independent of each other
     assert any(len(deps[i]) < ranks[i] - 1 for i in ranks)
 
 

@@ -72,7 +72,7 @@ def reference_solver(tolerance: float = 1e-6) -> Solver:
             warm_start_multipliers=False,
             retry_cold=False,
             max_iter=500,
-            max_wall_time=5.0,
+            max_wall_time=60.0,
             constr_viol_tol=float(tolerance),
         )
     return _SOLVERS[key]

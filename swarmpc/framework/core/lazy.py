@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from types import ModuleType
 
 from swarmpc.framework.core.errors import MissingDependencyError
@@ -28,6 +29,10 @@ def require(module: str) -> ModuleType:
         return importlib.import_module(module)
     except ImportError as exc:  # pragma: no cover - depends on the environment
         pip_name, what = _PACKAGES.get(module, (module, "this feature"))
+        if importlib.util.find_spec(module.split(".")[0]) is None:
+            state = "which is not installed"
+        else:  # installed, but its import failed (a broken install, a missing library)
+            state = f"which is installed but failed to import ({type(exc).__name__}: {exc})"
         raise MissingDependencyError(
-            f"{what} needs the package '{pip_name}', which is not installed: pip install {pip_name}"
+            f"{what} needs the package '{pip_name}', {state}: pip install {pip_name}"
         ) from exc

@@ -100,9 +100,13 @@ class MPCSettings:
         N_s: the hard rows (eq. 5, clearance, separation, workspace) are evaluated over
         max(N_p, N_s) steps, the plan continued beyond N_p by the model's continuation of
         its last control (the paper's model: a constant turn rate and climb rate), while the
-        cost keeps eq. 23's N_p. Default 10 (5 s at tau = 0.5 s): a short cost horizon never
-        hides an obstacle that the continuation of the plan would meet within 5 s. ``0`` is
-        the paper's setting (constraints on N_p only). docs/safety.md.
+        cost keeps eq. 23's N_p. Default 18 (9 s at tau = 0.5 s): the time the paper's model
+        needs to turn 90 deg at Table 5's largest yaw rate (10 deg/s), so that a certified
+        plan's continuation holds a whole turn away from anything ahead that cannot be
+        climbed over (an unlimited storm cell, a hemisphere under a ceiling); with 10 steps
+        (5 s) a UAV heading at a 40 m storm cell was certified into a turn it could no longer
+        finish (docs/safety.md, "The safety horizon"). ``0`` is the paper's setting
+        (constraints on N_p only).
     clearance_substeps
         M: each step's segment p(s) -> p(s+1) is cut into M sub-steps and the clearance row
         of a sub-step is the certified lower bound (f_0 + f_1 - h) / 2 of the signed distance
@@ -194,7 +198,7 @@ class MPCSettings:
     intrusion_rule: Literal["no_growth", "strict"] = "no_growth"
     intrusion_floor: float = 0.0
     feasibility_tolerance: float = 1e-6
-    safety_horizon: int = 10
+    safety_horizon: int = 18
     clearance_substeps: int = 4
     safety_layer: Literal["manoeuvres", "off"] = "manoeuvres"
     lower_priority_rows: bool = True
