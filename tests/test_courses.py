@@ -468,17 +468,24 @@ def test_there_are_hand_written_courses():
 STRESS_DIR = COURSE_DIR.parent / "stress"
 
 
+def _written_by_script(directory, out):
+    """The files that ``directory/make_courses.py``'s ``main(out)`` writes."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        f"make_courses_{directory.name}", directory / "make_courses.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.main(out)
+
+
 def test_stress_courses_load_and_are_what_their_script_writes(tmp_path):
     """validation/stress holds what validation/stress/make_courses.py generates (the same
     UAVs, obstacles and schedule), and every file loads."""
-    import importlib.util
-
     from swarmpc.framework.io.scenario import load_scenario
 
-    spec = importlib.util.spec_from_file_location("make_courses", STRESS_DIR / "make_courses.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    written = mod.main(tmp_path)
+    written = _written_by_script(STRESS_DIR, tmp_path)
     assert len(written) == len(list(STRESS_DIR.glob("*.toml"))) >= 20
     for fresh in written:
         shipped = STRESS_DIR / fresh.name
@@ -497,16 +504,9 @@ ADVERSARIAL_DIR = COURSE_DIR.parent / "adversarial"
 def test_adversarial_courses_are_what_their_script_writes_and_start_clear(tmp_path):
     """validation/adversarial holds what its make_courses.py writes, every file loads, and no
     UAV starts inside an obstacle's protection zone or within 2 R^p of another UAV."""
-    import importlib.util
-
     from swarmpc.framework.io.scenario import load_scenario
 
-    spec = importlib.util.spec_from_file_location(
-        "adversarial_courses", ADVERSARIAL_DIR / "make_courses.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    written = mod.main(tmp_path)
+    written = _written_by_script(ADVERSARIAL_DIR, tmp_path)
     assert len(written) == len(list(ADVERSARIAL_DIR.glob("*.toml"))) >= 9
     for fresh in written:
         shipped = ADVERSARIAL_DIR / fresh.name
