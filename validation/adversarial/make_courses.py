@@ -1,0 +1,255 @@
+"""Write the adversarial courses of this directory: hand-designed situations that neither the
+generator's families nor the hand-written courses contain, written to find failures rather
+than to pass (none of the controller's parameters was set on them).
+
+    python validation/adversarial/make_courses.py      # rewrites validation/adversarial/*.toml
+    swarmpc sweep safety --courses validation/adversarial --solvers apcmpio,ipopt --out DIR
+
+- ``descending_sphere``: a 12 m sphere coming head-on while it sinks through the flight
+  level (velocity with a vertical part), ending below the formation's altitude.
+- ``turn_in_trees``: the leader turns 90 deg right inside a field of finite trees, some of
+  them on the curved track.
+- ``ring_20``: 20 UAVs in a 36 m ring through scattered trees and a sphere.
+- ``overtaken``: a 8 m sphere overtaking the formation from behind at twice its speed.
+- ``dome_under_ceiling``: a 40 m hemisphere on the track under a 35 m ceiling (it cannot be
+  climbed over: its top is above the ceiling).
+- ``window_off_track``: a 40 m high wall across the track whose only window is 25 m to the
+  side of it; hexagon, then a column for the wall, then the hexagon.
+- ``crossfire``: two unlimited storm cells crossing the track from both sides at once.
+- ``storm_on_track``: an unlimited storm cell of radius 40 m centred on the track (it can
+  only be flown around; the case that set the safety horizon's default, docs/safety.md).
+- ``slalom_12``: 12 UAVs in a 3 x 4 grid through staggered yawed buildings.
+
+Every course starts with every UAV clear of every obstacle's protection zone and is passable
+with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from swarmpc.framework.io.scenario import scenario_from_table, table_to_toml
+
+HERE = Path(__file__).resolve().parent
+INF = math.inf
+HEXAGON = [
+    [0.0, 9.0, 1.5],
+    [7.79, 4.5, -1.5],
+    [7.79, -4.5, 1.5],
+    [0.0, -9.0, -1.5],
+    [-7.79, -4.5, 1.5],
+    [-7.79, 4.5, -1.5],
+]
+COLUMN = [[0.0, 17.5, 0.0], [0.0, 10.5, 0.0], [0.0, -3.5, 0.0], [0.0, -17.5, 0.0],
+          [0.0, -10.5, 0.0], [0.0, 3.5, 0.0]]  # fmt: skip
+
+
+def course(
+    name: str,
+    description: str,
+    duration: float,
+    offsets: list[list[float]],
+    obstacles: list[dict[str, Any]],
+    *,
+    seed: int,
+    speed: float = 8.0,
+    altitude: float = 15.0,
+    segments: list[tuple[float, float, float]] | None = None,
+    phases: list[tuple[float, float, str, list[list[float]]]] | None = None,
+    workspace: dict[str, float] | None = None,
+) -> dict[str, Any]:
+    """The TOML table of a course: the leader heading north (+y) from the origin at
+    ``speed`` and ``altitude``, the UAVs starting on their first slots, ``segments`` (t0,
+    t1, yaw rate deg/s) of the leader, ``phases`` of the formation (default: ``offsets``
+    throughout), the ground as the workspace floor."""
+    segs = segments or [(0.0, duration, 0.0)]
+    uavs = [
+        {"name": f"UAV{i + 1}", "x_m": o[0], "y_m": o[1], "z_m": altitude + o[2],
+         "v_mps": speed, "psi_deg": 0.0}
+        for i, o in enumerate(offsets)
+    ]  # fmt: skip
+    formation = [
+        {"t_start_s": t0, "t_end_s": t1, "shape": shape, "offsets_m": offs}
+        for t0, t1, shape, offs in (phases or [(0.0, duration, "start", offsets)])
+    ]
+    return {
+        "scenario": {"name": name, "description": description, "duration_s": duration,
+                     "dt_s": 0.5, "seed": seed},
+        "leader": {
+            "x_m": 0.0, "y_m": 0.0, "z_m": altitude, "v_mps": speed, "psi_deg": 0.0,
+            "lambda_mps": 0.0,
+            "segments": [
+                {"t_start_s": t0, "t_end_s": t1, "v_mps": speed, "yaw_rate_degps": w,
+                 "climb_rate_mps": 0.0}
+                for t0, t1, w in segs
+            ],
+        },
+        "uavs": uavs,
+        "formation": formation,
+        "obstacles": obstacles,
+        "workspace": {"z_min_m": 0.0, **(workspace or {})},
+    }  # fmt: skip
+
+
+def tree(name: str, x: float, y: float, r: float, h: float = 40.0) -> dict[str, Any]:
+    return {"kind": "cylinder", "name": name, "x_m": x, "y_m": y, "radius_m": r, "height_m": h}
+
+
+def ring(n: int, radius: float) -> list[list[float]]:
+    return [
+        [radius * math.sin(2 * math.pi * i / n), radius * math.cos(2 * math.pi * i / n), 0.0]
+        for i in range(n)
+    ]
+
+
+def grid(rows: int, cols: int, spacing: float) -> list[list[float]]:
+    return [
+        [(c - (cols - 1) / 2) * spacing, -(r - (rows - 1) / 2) * spacing, 0.0]
+        for r in range(rows)
+        for c in range(cols)
+    ]
+
+
+def courses() -> dict[str, dict[str, Any]]:
+    out = {}
+    out["descending_sphere"] = course(
+        "descending-sphere",
+        "hexagon; a 12 m sphere head-on at 2 m/s, sinking at 1.2 m/s through the flight level",
+        40.0,
+        HEXAGON,
+        [{"kind": "sphere", "name": "sinking", "x_m": 3.0, "y_m": 200.0, "z_m": 45.0,
+          "radius_m": 12.0, "velocity_mps": [0.0, -2.0, -1.2]}],  # fmt: skip
+        seed=21,
+    )
+    # the leader turns 90 deg right between 12 s and 27 s (6 deg/s): its track bends from
+    # north to east around the point (76.4, 96); trees on and beside the bend
+    trees = [
+        tree("t1", 0.0, 80.0, 2.5),
+        tree("t2", 14.0, 60.0, 3.0),
+        tree("t3", -13.0, 95.0, 2.0),
+        tree("t4", 25.0, 130.0, 3.0),
+        tree("t5", 40.0, 150.0, 2.5),
+        tree("t6", 60.0, 160.0, 3.5, 25.0),
+        tree("t7", 62.0, 138.0, 2.0),
+        tree("t8", 95.0, 175.0, 3.0),
+        tree("t9", 120.0, 172.0, 2.5),
+        tree("t10", 150.0, 185.0, 3.0),
+        tree("t11", 175.0, 160.0, 2.0),
+    ]
+    out["turn_in_trees"] = course(
+        "turn-in-trees",
+        "hexagon; the leader turns 90 deg right through finite trees, some on the bend",
+        40.0,
+        HEXAGON,
+        trees,
+        seed=22,
+        segments=[(0.0, 12.0, 0.0), (12.0, 27.0, 6.0), (27.0, 40.0, 0.0)],
+    )
+    rng_trees = [
+        tree("r1", -20.0, 110.0, 3.0), tree("r2", 18.0, 130.0, 2.5), tree("r3", 0.0, 170.0, 3.0),
+        tree("r4", -35.0, 190.0, 2.0), tree("r5", 38.0, 200.0, 3.0), tree("r6", 5.0, 240.0, 2.5),
+    ]  # fmt: skip
+    rng_trees.append(
+        {"kind": "sphere", "name": "balloon", "x_m": -12.0, "y_m": 215.0, "z_m": 15.0,
+         "radius_m": 8.0}  # fmt: skip
+    )
+    out["ring_20"] = course(
+        "ring-20",
+        "20 UAVs in a 36 m ring through scattered trees and a sphere",
+        36.0,
+        ring(20, 36.0),
+        rng_trees,
+        seed=23,
+    )
+    out["overtaken"] = course(
+        "overtaken",
+        "hexagon; an 8 m sphere overtakes from 70 m behind at 16 m/s along the track",
+        30.0,
+        HEXAGON,
+        [{"kind": "sphere", "name": "overtaker", "x_m": 1.0, "y_m": -70.0, "z_m": 15.0,
+          "radius_m": 8.0, "velocity_mps": [0.0, 16.0, 0.0]}],  # fmt: skip
+        seed=24,
+    )
+    out["dome_under_ceiling"] = course(
+        "dome-under-ceiling",
+        "hexagon; a 40 m hemisphere on the track under a 35 m ceiling",
+        45.0,
+        HEXAGON,
+        [{"kind": "hemisphere", "name": "dome", "x_m": 0.0, "y_m": 200.0, "z_m": 0.0,
+          "radius_m": 40.0}],  # fmt: skip
+        seed=25,
+        workspace={"z_max_m": 35.0},
+    )
+    wall = {
+        "kind": "wall", "name": "wall", "x0_m": -60.0, "y0_m": 180.0, "x1_m": 60.0,
+        "y1_m": 180.0, "thickness_m": 1.0, "z_min_m": 0.0, "z_max_m": 40.0,
+        "openings": [{"start_m": 78.0, "end_m": 92.0, "z_min_m": 9.0, "z_max_m": 21.0}],
+    }  # fmt: skip
+    out["window_off_track"] = course(
+        "window-off-track",
+        "hexagon -> column -> hexagon; a 40 m wall whose only window is 25 m off the track",
+        45.0,
+        HEXAGON,
+        [wall],
+        seed=26,
+        phases=[(0.0, 8.0, "hexagon", HEXAGON), (8.0, 32.0, "column", COLUMN),
+                (32.0, 45.0, "hexagon", HEXAGON)],  # fmt: skip
+    )
+    out["crossfire"] = course(
+        "crossfire",
+        "hexagon; two unlimited storm cells cross the track from both sides at once",
+        40.0,
+        HEXAGON,
+        [
+            {"kind": "cylinder", "name": "cell west", "x_m": -84.0, "y_m": 170.0,
+             "radius_m": 8.0, "height_m": INF, "velocity_mps": [4.0, 0.0, 0.0]},
+            {"kind": "cylinder", "name": "cell east", "x_m": 84.0, "y_m": 200.0,
+             "radius_m": 8.0, "height_m": INF, "velocity_mps": [-4.0, 0.0, 0.0]},
+        ],  # fmt: skip
+        seed=27,
+    )
+    out["storm_on_track"] = course(
+        "storm-on-track",
+        "hexagon; an unlimited storm cell of radius 40 m centred on the track",
+        45.0,
+        HEXAGON,
+        [{"kind": "cylinder", "name": "storm", "x_m": 0.0, "y_m": 200.0, "radius_m": 40.0,
+          "height_m": INF}],  # fmt: skip
+        seed=29,
+    )
+    blocks = []
+    for j in range(5):
+        side = 1.0 if j % 2 == 0 else -1.0
+        blocks.append(
+            {"kind": "box", "name": f"block {j + 1}", "x_m": side * 22.0, "y_m": 90.0 + 45.0 * j,
+             "half_width_x_m": 14.0, "half_width_y_m": 6.0, "z_min_m": 0.0, "z_max_m": 30.0,
+             "yaw_deg": 20.0 * side}  # fmt: skip
+        )
+    out["slalom_12"] = course(
+        "slalom-12",
+        "12 UAVs in a 3 x 4 grid through staggered yawed buildings",
+        40.0,
+        grid(3, 4, 10.0),
+        blocks,
+        seed=28,
+    )
+    return out
+
+
+def main(out: Path = HERE) -> list[Path]:
+    """Check and write every course into ``out``; returns the files written."""
+    written = []
+    for stem, table in courses().items():
+        scenario_from_table(table, stem)  # every value checked before anything is written
+        path = out / f"{stem}.toml"
+        head = f"# {table['scenario']['description']}\n# written by make_courses.py"
+        path.write_text(table_to_toml(table, head), encoding="utf-8")
+        written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    for p in main():
+        print(p)
