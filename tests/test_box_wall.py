@@ -221,14 +221,14 @@ def test_ccd_sees_the_window_and_the_wall():
     window has no contact, one through the solid has; the wall is not convex for verify."""
     import fcl
 
-    from swarmpc.framework.analysis import verify
+    from swarmpc.framework.analysis import continuous_checks as cc
 
     w = WALLS["window"]
-    through = verify._ccd_contact(fcl, w, np.array([70.0, 0.0, 20.0]), np.array([90.0, 0.0, 20.0]))
+    through = cc.ccd_contact(fcl, w, np.array([70.0, 0.0, 20.0]), np.array([90.0, 0.0, 20.0]))
     assert through is None
-    hit = verify._ccd_contact(fcl, w, np.array([70.0, 0.0, 10.0]), np.array([90.0, 0.0, 10.0]))
+    hit = cc.ccd_contact(fcl, w, np.array([70.0, 0.0, 10.0]), np.array([90.0, 0.0, 10.0]))
     assert hit == pytest.approx((79.7 - 70.0) / 20.0, abs=1e-3)
-    assert not verify._is_convex(w) and verify._is_convex(Box.from_config(Box.example_config(), ""))
+    assert not cc.is_convex(w) and cc.is_convex(Box.from_config(Box.example_config(), ""))
 
 
 # --------------------------------------------------------------------------- contracts

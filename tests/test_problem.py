@@ -224,11 +224,12 @@ def test_padded_problem_is_the_same_problem():
 
 def test_moving_obstacle_rows_are_the_static_sdf_at_the_displaced_point():
     """Clearance rows along step s -> s+1 = required - the certified lower bound of verify
-    (verify._interval_bounds) of the sdf along the segment in the obstacle's frame, the
+    (continuous_checks.interval_bounds) of the sdf along the segment in the obstacle's frame,
+    the
     obstacle displaced by d_k + s d (constant velocity), over the safety horizon; where the
     whole step's bound clears the requirement by the slack, that bound (and the sub-step
     bounds are never below it)."""
-    from swarmpc.framework.analysis.verify import _interval_bounds
+    from swarmpc.framework.analysis.continuous_checks import interval_bounds
     from swarmpc.framework.core.kernel import COARSE_SLACK_M
 
     n_coarse = n_steps = 0
@@ -252,7 +253,7 @@ def test_moving_obstacle_rows_are_the_static_sdf_at_the_displaced_point():
                 a, b = rel[s], rel[s + 1]
                 f = o.signed_distance(a + grid[:, None] * (b - a))
                 seg = float(np.linalg.norm(b - a))
-                low = _interval_bounds(grid, f, seg, o.convex)
+                low = interval_bounds(grid, f, seg, o.convex)
                 coarse = 0.5 * (f[0] + f[-1] - seg)
                 n_steps += 1
                 if coarse >= required + COARSE_SLACK_M:

@@ -491,6 +491,31 @@ def test_resume_flies_only_the_missing_runs_and_reports_the_same(tmp_path, monke
     assert len(lines) == 2 and "journal" in json.loads(lines[0])
 
 
+def test_a_serial_sweep_journals_each_flight_before_the_next(tmp_path, monkeypatch):
+    """--workers 1 flies in this process: a sweep killed after its first flight must have
+    that flight in the journal (--resume keeps it), not lose every flight until the end."""
+    out = tmp_path / "out"
+    argv = ["sweep", "safety", "--families", "forest", "--seeds", "2", "--solvers", "apcmpio",
+            "--uavs", "2", "--duration", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    task = sweeps.safety_task
+    journalled: list[int] = []
+
+    def watching(case, seed, solver, where):
+        lines = (out / "runs.jsonl").read_text(encoding="utf-8").splitlines()
+        journalled.append(len(lines) - 1)  # rows before this flight (line 1: the header)
+        if seed == 1:
+            raise KeyboardInterrupt  # killed during the second flight
+        return task(case, seed, solver, where)
+
+    monkeypatch.setattr(sweeps, "safety_task", watching)
+    assert main(argv) == 130  # "swarmpc: interrupted"
+    assert journalled == [0, 1]
+    monkeypatch.setattr(sweeps, "safety_task", task)
+    assert main([*argv, "--resume"]) == 0
+    doc = json.loads((out / "safety.json").read_text(encoding="utf-8"))
+    assert doc["runs_resumed"] == 1 and doc["families"]["forest"]["seeds"] == [0, 1]
+
+
 def test_resume_refuses_a_journal_of_other_options(tmp_path, capsys):
     out = tmp_path / "out"
     base = ["sweep", "safety", "--families", "forest", "--seeds", "1", "--solvers", "apcmpio",

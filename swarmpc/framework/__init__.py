@@ -6,8 +6,9 @@ it (``tests/test_layering.py``):
 core: mathops, kernel, problem, protocols, geometry, settings, errors, lazy, compile_cache, registry
 mission: leader, formation, faults, workspace
 control: priority, uav_controller, controller, simulator
-io: scenario, generator, courses/
-analysis: results, columns, metrics, verify, figures, animation
+io: scenario, sections, overrides, shipped, toml_writer, generator, courses/
+analysis: results, columns, metrics, certificate, recorded_flight, sampled_checks,
+    continuous_checks, verify, figures, animation
 plugins: contracts, contract_instances
 
 What each room holds is its ``__init__``'s docstring.
@@ -43,14 +44,35 @@ ROOMS: dict[str, tuple[str, ...]] = {
     ),
     "mission": ("faults", "formation", "leader", "workspace"),
     "control": ("controller", "priority", "simulator", "uav_controller"),
-    "io": ("courses", "generator", "scenario"),
-    "analysis": ("animation", "columns", "figures", "metrics", "results", "verify"),
+    "io": ("courses", "generator", "overrides", "scenario", "sections", "shipped", "toml_writer"),
+    "analysis": (
+        "animation",
+        "certificate",
+        "columns",
+        "continuous_checks",
+        "figures",
+        "metrics",
+        "recorded_flight",
+        "results",
+        "sampled_checks",
+        "verify",
+    ),
     "plugins": ("contract_instances", "contracts"),
 }
 #: modules renamed in the move: old name -> name in its room
 _RENAMED = {"contract_instances": "examples"}
 #: modules written after the move into rooms (no old flat path)
-_NEW = {"schema"}
+_NEW = {
+    "certificate",
+    "continuous_checks",
+    "overrides",
+    "recorded_flight",
+    "sampled_checks",
+    "schema",
+    "sections",
+    "shipped",
+    "toml_writer",
+}
 #: old flat name -> the module's path under ``swarmpc.framework``
 ALIASES: dict[str, str] = {
     _RENAMED.get(name, name): f"{room}.{name}"

@@ -38,7 +38,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import Executor, Future, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -791,20 +791,29 @@ def safety_sweep(
     rank = {c.name: {int(s): i for i, s in enumerate(seeds[c.name])} for c in cases}
     todo = sorted(order, key=lambda t: rank[t[0].name][t[1]])  # stable: seed-major
     rows: dict[tuple[str, int, str], dict[str, Any]] = {}
-    futures = []
-    for case, seed, name in todo:
-        key = (case.name, seed, name)
-        if journal is not None and key in journal:
-            rows[key] = journal.get(key)  # type: ignore[assignment]
-        else:
-            futures.append(ex.submit(safety_task, case, seed, name, str(out)))
-    # in this thread, as each lands: a task that raised (not a flight that failed, which is
-    # a row) raises here, after the rows before it were journalled
-    for fut in as_completed(futures):
+    pending: set[Future] = set()
+
+    def land(fut: Future) -> None:
+        # in this thread: a task that raised (not a flight that failed, which is a row)
+        # raises here, after the rows before it were journalled
         row = fut.result() if journal is None else journal.add(fut.result())
         rows[journal_key(row)] = row
         if on_done is not None:
             on_done(row)
+
+    for case, seed, name in todo:
+        key = (case.name, seed, name)
+        if journal is not None and key in journal:
+            rows[key] = journal.get(key)  # type: ignore[assignment]
+            continue
+        pending.add(ex.submit(safety_task, case, seed, name, str(out)))
+        # what has landed is journalled before the next submission: with the serial
+        # executor (which flies in ``submit``) every flight is kept as soon as it ends
+        for fut in [f for f in pending if f.done()]:
+            pending.discard(fut)
+            land(fut)
+    for fut in as_completed(pending):
+        land(fut)
     return [rows[(c.name, s, name)] for c, s, name in order]
 
 

@@ -18,10 +18,11 @@ Three kinds of readers:
   :func:`display_name`, and :class:`KeyTable` (``from_config`` / ``to_config`` of an
   obstacle dataclass from its :class:`Key` list);
 - parameter dataclasses: :func:`make_params` (unknown keywords refused),
-  :func:`set_field` (a normalised value set from ``__post_init__``).
+  :func:`set_field` (a normalised value set from ``__post_init__``), :func:`convert_typed`
+  (a value checked against a field's type annotation).
 
-Messages: :func:`type_name`, :func:`show`, :func:`one_line`, :func:`join` (key paths),
-:func:`suggest` and :func:`unknown` (the did-you-mean hint).
+Messages: :func:`type_name`, :func:`show`, :func:`describe_type`, :func:`one_line`,
+:func:`join` (key paths), :func:`suggest` and :func:`unknown` (the did-you-mean hint).
 """
 
 from __future__ import annotations
@@ -29,8 +30,10 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import types
+import typing
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, Literal, TypeVar
 
 import numpy as np
 
@@ -457,3 +460,84 @@ class KeyTable:
         out: dict[str, Any] = {"kind": self.kind, "name": self.name}  # type: ignore[attr-defined]
         out.update({k.key: getattr(self, k.field) for k in self.CONFIG_KEYS})
         return out
+
+
+def describe_type(tp: Any) -> str:
+    """What a value of the type annotation ``tp`` must look like in TOML (for messages)."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is bool:
+        return "true or false"
+    if tp is int:
+        return "an integer"
+    if tp is float:
+        return "a finite number"
+    if tp is str:
+        return "a string"
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"an array, each element {describe_type(args[0])}"
+        return f"an array of {len(args)} elements, each {describe_type(args[0])}"
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(describe_type(a) for a in args if a is not type(None))
+    return getattr(tp, "__name__", str(tp))
+
+
+def convert_typed(value: Any, tp: Any, path: str) -> Any:
+    """Check ``value`` (from TOML) against the type annotation ``tp`` and convert it.
+
+    Knows bool, int, float (via :func:`float_value`), str, ``Literal``, tuples (fixed length or
+    ``tuple[T, ...]``) and unions (``T | None``); a value of another annotation is returned as it
+    is, for the dataclass it fills to validate. Used for the ``[mpc]`` fields of
+    :class:`~swarmpc.framework.core.settings.MPCSettings`.
+    """
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+
+    def wrong() -> ConfigurationError:
+        return ConfigurationError(
+            f"must be {describe_type(tp)}, got {show(value)} ({type_name(value)})", path
+        )
+
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise wrong()
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise wrong()
+        return value
+    if tp is float:
+        return float_value(value, path)
+    if tp is str:
+        if not isinstance(value, str):
+            raise wrong()
+        return value
+    if origin is Literal:
+        return check_choice(value, path, args)
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise wrong()
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(convert_typed(v, args[0], f"{path}[{j}]") for j, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigurationError(
+                f"must be {describe_type(tp)}, got {len(value)} elements: {show(value)}", path
+            )
+        return tuple(
+            convert_typed(v, a, f"{path}[{j}]")
+            for j, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        if len(inner) == 1:
+            return convert_typed(value, inner[0], path)
+        for a in inner:
+            try:
+                return convert_typed(value, a, path)
+            except ConfigurationError:
+                continue
+        raise wrong()
+    return value  # an annotation this parser does not know: MPCSettings validates it
