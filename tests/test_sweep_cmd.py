@@ -17,7 +17,7 @@ import pytest
 
 from swarmpc.cli import main
 from swarmpc.framework.core.errors import ConfigurationError
-from swarmpc.validation import sweeps
+from swarmpc.validation import safety_flights, sweeps
 from swarmpc.validation.sweeps import (
     SAFETY_COLUMNS,
     CourseFile,
@@ -240,7 +240,7 @@ def test_course_files_expand_directories_and_keep_each_file_once(tmp_path):
     ],
 )
 def test_bad_courses_exit_2_with_one_line(files, argv, expected, capsys, tmp_path, monkeypatch):
-    import swarmpc.validation.sweeps as module
+    import swarmpc.validation.safety_flights as module
 
     monkeypatch.setattr(module, "safety_task", None)  # nothing may fly
     (tmp_path / "ok.toml").write_text(TINY_COURSE, encoding="utf-8")
@@ -321,12 +321,12 @@ def test_formation_regained_rule():
         {"lost_at": 8.0, "regained_at": 11.0},
         {"lost_at": 19.0, "regained_at": None},  # open at the change, the ring never formed
     ]
-    row = sweeps._formation_row({"formed": formed, "formation_gaps": gaps, "steps": 60})
+    row = safety_flights._formation_row({"formed": formed, "formation_gaps": gaps, "steps": 60})
     assert row["formation_losses"] == 3 and not row["formation_regained"]
     assert row["regain_times_s"] == [3.0] and row["regain_time_median_s"] == 3.0
-    row = sweeps._formation_row({"formed": formed[:2], "formation_gaps": gaps[:2]})
+    row = safety_flights._formation_row({"formed": formed[:2], "formation_gaps": gaps[:2]})
     assert row["formation_regained"]
-    open_at_end = sweeps._formation_row({"formed": formed[:1], "formation_gaps": gaps[:1]})
+    open_at_end = safety_flights._formation_row({"formed": formed[:1], "formation_gaps": gaps[:1]})
     assert not open_at_end["formation_regained"] and open_at_end["regain_time_median_s"] == ""
 
 
@@ -392,11 +392,11 @@ def test_a_loss_open_at_an_early_end_is_not_judged():
     ]
     gaps = [{"lost_at": 31.0, "regained_at": None}]  # open at the change to a ring 1.5 s long
     short = {"formed": formed, "formation_gaps": gaps, "end_s": 34.5, "last_detection_s": 20.0}
-    row = sweeps._formation_row(short)
+    row = safety_flights._formation_row(short)
     assert row["formation_verdict"] == "unjudged" and not row["formation_regained"]
     # the same loss with 12 s of flight after the change: judged, and not regained
     long = dict(short, end_s=45.0)
-    assert sweeps._formation_row(long)["formation_verdict"] == "open"
+    assert safety_flights._formation_row(long)["formation_verdict"] == "open"
     # a field that lasts to 2 s before the end: not judged, even for a loss from t = 1 s
     forest = [{"shape": "grid", "t_start": 0.0, "formed_at": 0.0}]
     in_field = {
@@ -405,10 +405,10 @@ def test_a_loss_open_at_an_early_end_is_not_judged():
         "end_s": 32.0,
         "last_detection_s": 30.0,
     }
-    assert sweeps._formation_row(in_field)["formation_verdict"] == "unjudged"
-    assert sweeps._formation_row(dict(in_field, last_detection_s=12.0))["formation_verdict"] == (
-        "open"
-    )
+    assert safety_flights._formation_row(in_field)["formation_verdict"] == "unjudged"
+    assert safety_flights._formation_row(dict(in_field, last_detection_s=12.0))[
+        "formation_verdict"
+    ] == ("open")
     rows = [
         _row("forest", 0, "apcmpio", formation_regained=False, formation_verdict="unjudged"),
         _row("forest", 1, "apcmpio"),
@@ -432,7 +432,7 @@ def test_safety_layer_triggers_are_counted_per_flight():
     header, lines = safety_table(doc)
     col = header.index("safety layer per flight (manoeuvres / uncertified steps, mean)")
     assert lines[-1][col] == "1.5 / 0.5"
-    row = sweeps._formation_row({"formed": [], "formation_gaps": []})
+    row = safety_flights._formation_row({"formed": [], "formation_gaps": []})
     assert row["formation_verdict"] == "regained"
 
 
@@ -461,13 +461,13 @@ def test_resume_flies_only_the_missing_runs_and_reports_the_same(tmp_path, monke
     base = ["sweep", "safety", "--families", "forest", "--solvers", "apcmpio", "--uavs", "2",
             "--duration", "1", "--out", str(out), "--quiet"]  # fmt: skip
     flown: list[tuple[str, int, str]] = []
-    task = sweeps.safety_task
+    task = safety_flights.safety_task
 
     def counting(case, seed, solver, where):
         flown.append((case.name, seed, solver))
         return task(case, seed, solver, where)
 
-    monkeypatch.setattr(sweeps, "safety_task", counting)
+    monkeypatch.setattr(safety_flights, "safety_task", counting)
     assert main([*base, "--seeds", "1"]) == 0
     assert flown == [("forest", 0, "apcmpio")]
     first = json.loads((out / "safety.json").read_text(encoding="utf-8"))
@@ -497,7 +497,7 @@ def test_a_serial_sweep_journals_each_flight_before_the_next(tmp_path, monkeypat
     out = tmp_path / "out"
     argv = ["sweep", "safety", "--families", "forest", "--seeds", "2", "--solvers", "apcmpio",
             "--uavs", "2", "--duration", "1", "--out", str(out), "--quiet"]  # fmt: skip
-    task = sweeps.safety_task
+    task = safety_flights.safety_task
     journalled: list[int] = []
 
     def watching(case, seed, solver, where):
@@ -507,10 +507,10 @@ def test_a_serial_sweep_journals_each_flight_before_the_next(tmp_path, monkeypat
             raise KeyboardInterrupt  # killed during the second flight
         return task(case, seed, solver, where)
 
-    monkeypatch.setattr(sweeps, "safety_task", watching)
+    monkeypatch.setattr(safety_flights, "safety_task", watching)
     assert main(argv) == 130  # "swarmpc: interrupted"
     assert journalled == [0, 1]
-    monkeypatch.setattr(sweeps, "safety_task", task)
+    monkeypatch.setattr(safety_flights, "safety_task", task)
     assert main([*argv, "--resume"]) == 0
     doc = json.loads((out / "safety.json").read_text(encoding="utf-8"))
     assert doc["runs_resumed"] == 1 and doc["families"]["forest"]["seeds"] == [0, 1]

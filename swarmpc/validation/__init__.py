@@ -15,8 +15,8 @@ __all__ = ["fault_sweep", "safety_sweep", "validate"]
 
 _API = {
     "validate": "swarmpc.validation.campaign",
-    "safety_sweep": "swarmpc.validation.sweeps",
-    "fault_sweep": "swarmpc.validation.sweeps",
+    "safety_sweep": "swarmpc.validation.safety_flights",
+    "fault_sweep": "swarmpc.validation.fault_flights",
 }
 
 
