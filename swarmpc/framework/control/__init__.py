@@ -1,2 +1,3 @@
-"""The control: one UAV's MPC controller, the swarm controller over it, priorities and the
+"""The control: one UAV's MPC controller (uav_controller), what it publishes and reads
+(exchange: records, plans, priority claims), the swarm controller over it, priorities and the
 closed-loop simulator. Imports the core and the mission."""
