@@ -116,14 +116,16 @@ def test_synchronous_with_faults_is_refused():
 
 
 class _NoBoundModel:
-    """The paper model without the one-step stale-plan bound (a plugin that has none)."""
+    """The paper model without the one-step stale-plan bound (a plugin that keeps the
+    declared default of ``MotionModel.velocity_change_bounds``: None)."""
 
     def __init__(self, model):
         self._model = model
 
+    def velocity_change_bounds(self):
+        return None
+
     def __getattr__(self, name):
-        if name == "velocity_change_bounds":
-            raise AttributeError(name)
         return getattr(self._model, name)
 
 

@@ -188,6 +188,25 @@ def test_hemisphere_ball_below_rim_does_not_collide():
     assert fcl_collides(Sphere(x=0.0, y=0.0, z=0.0, radius=10.0), centre, 1.55)
 
 
+def test_the_half_ball_is_the_declared_base_cut_not_the_class():
+    """The exact half-ball comes from ``Obstacle.fcl_base`` (the base plane and the base-disk
+    cylinder), not from the checks knowing the Hemisphere class: a point below the base is
+    at its distance to the base disk; a kind that declares no cut (the default) is its full
+    FCL sphere there."""
+    h = Hemisphere(x=0.0, y=0.0, z=0.0, radius=10.0)
+    below = np.array([[0.0, 0.0, -3.0], [12.0, 0.0, -4.0]])
+    expected = np.array([3.0, math.hypot(2.0, 4.0)])  # to the disk centre, to the rim
+    np.testing.assert_allclose(fcl_signed_distance(h, below), expected, atol=1e-7)
+    assert Sphere.fcl_base(Sphere(x=0.0, y=0.0, z=0.0, radius=10.0)) is None
+
+    class FullSphereFCL(Hemisphere):  # the same kind, declaring no cut
+        def fcl_base(self):
+            return None
+
+    full = FullSphereFCL(x=0.0, y=0.0, z=0.0, radius=10.0)
+    np.testing.assert_allclose(fcl_signed_distance(full, below[:1]), [-7.0], atol=1e-7)
+
+
 def test_fcl_hand_values():
     c = Cylinder(x=0.0, y=0.0, radius=10.0, height=20.0)
     pts = np.array([p for p, _ in FINITE_CYLINDER_CASES if _ != 0.0], dtype=float)

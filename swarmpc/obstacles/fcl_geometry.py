@@ -80,17 +80,16 @@ import numpy as np
 
 from swarmpc.framework.core.lazy import require
 from swarmpc.framework.core.protocols import Obstacle
-from swarmpc.obstacles.hemisphere import Hemisphere
 
 
 @dataclasses.dataclass(frozen=True)
 class _Parts:
-    """FCL objects of one obstacle: one object per piece, and for a hemisphere the base
-    pieces."""
+    """FCL objects of one obstacle: one object per piece, and for a solid cut by its base
+    plane (``Obstacle.fcl_base``: a hemisphere) the base pieces."""
 
     objects: tuple[Any, ...]
-    base_slab: Any = None  # hemisphere: cylinder on z_b <= z <= z_b + R
-    upper_half: Any = None  # hemisphere: half-space z >= z_b
+    base_slab: Any = None  # Obstacle.fcl_base's piece (hemisphere: cylinder on the base disk)
+    upper_half: Any = None  # the half-space z >= z_b
     base_z: float = 0.0
 
     @property
@@ -143,12 +142,12 @@ def fcl_pieces(obstacle: Obstacle) -> list[tuple[Any, Any]]:
 def _parts(obstacle: Obstacle) -> _Parts:
     fcl = _fcl()
     objects = tuple(fcl.CollisionObject(g, tf) for g, tf in fcl_pieces(obstacle))
-    if not isinstance(obstacle, Hemisphere):
+    base = obstacle.fcl_base()
+    if base is None:
         return _Parts(objects=objects)
-    r, zb = float(obstacle.radius), float(obstacle.z)
-    slab = fcl.CollisionObject(
-        fcl.Cylinder(r, r), fcl.Transform(np.array([obstacle.x, obstacle.y, zb + 0.5 * r]))
-    )
+    zb = float(base[0])
+    geometry, tf = _transform(fcl, base[1])
+    slab = fcl.CollisionObject(geometry, tf)
     # fcl.Halfspace(n, d) is {p : n . p <= d}; n = -e_z, d = -z_b gives {z >= z_b}
     half = fcl.CollisionObject(fcl.Halfspace(np.array([0.0, 0.0, -1.0]), -zb), fcl.Transform())
     return _Parts(objects=objects, base_slab=slab, upper_half=half, base_z=zb)
@@ -193,7 +192,7 @@ def _signed_distance_one(fcl: Any, parts: _Parts, probe: Any, point: np.ndarray)
         if d > 0.0:
             return d
         return -max(_penetration(fcl, obj, probe) for obj in parts.objects)
-    # hemisphere
+    # a solid cut by its base plane (Obstacle.fcl_base; a hemisphere)
     if point[2] < parts.base_z:
         return _distance(fcl, parts.base_slab, probe)
     d = _distance(fcl, parts.main, probe)

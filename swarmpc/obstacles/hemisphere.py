@@ -102,3 +102,11 @@ class Hemisphere(KeyTable, Obstacle):
         distances is only a lower bound below the base plane outside the rim)."""
         fcl = require("fcl")
         return fcl.Sphere(self.radius), np.array([self.x, self.y, self.z])
+
+    def fcl_base(self) -> tuple[float, Any]:
+        """The base plane z_b and the cylinder of radius R on z_b <= z <= z_b + R standing on
+        the base disk: for a point below the plane its nearest point of the cylinder is on
+        the base disk, the half-ball's nearest point."""
+        fcl = require("fcl")
+        r = float(self.radius)
+        return float(self.z), (fcl.Cylinder(r, r), np.array([self.x, self.y, self.z + 0.5 * r]))

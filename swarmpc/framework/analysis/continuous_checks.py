@@ -23,7 +23,6 @@ from swarmpc.framework.analysis.sampled_checks import (
 )
 from swarmpc.framework.core.lazy import require
 from swarmpc.obstacles.fcl_geometry import collision_objects, fcl_signed_distance
-from swarmpc.obstacles.hemisphere import Hemisphere
 
 #: equal sub-steps of each step's segment in continuous method 2
 SUBSTEPS = 10
@@ -96,12 +95,14 @@ def search_segment(
 def ccd_contact(fcl: Any, obstacle: Any, p0: np.ndarray, p1: np.ndarray) -> float | None:
     """``fcl.continuousCollide`` of a point moving p0 -> p1: first contact s in [0, 1] or None.
 
-    A hemisphere's segment is clipped to z >= z_base first (see the module docstring); an
+    A solid cut by its base plane (``Obstacle.fcl_base``: a hemisphere) has the segment
+    clipped to z >= z_base first (see the verify module docstring); an
     obstacle of several FCL pieces gives the earliest contact with any of them.
     """
     s_lo, s_hi = 0.0, 1.0
-    if isinstance(obstacle, Hemisphere):
-        zb, z0, z1 = float(obstacle.z), float(p0[2]), float(p1[2])
+    base = obstacle.fcl_base()
+    if base is not None:
+        zb, z0, z1 = float(base[0]), float(p0[2]), float(p1[2])
         if z0 < zb and z1 < zb:
             return None
         if z0 < zb:

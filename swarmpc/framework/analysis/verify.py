@@ -88,7 +88,8 @@ the paper's values; the certificate does not add this margin.)
 Continuous clearance, method 1 (FCL)
     ``fcl.continuousCollide`` (conservative advancement, translation only) of a point
     (``fcl.Sphere(0)``) moving p(k) -> p(k+1) against the obstacle's collision object; for a
-    hemisphere the segment is first clipped to z >= z_base (below the base plane the half-ball
+    solid cut by its base plane (``Obstacle.fcl_base``: a hemisphere) the segment is first
+    clipped to z >= z_base (below the base plane the half-ball
     is empty, above it the half-ball and its full sphere coincide). A contact at time of contact
     s_c is a touch or a penetration: it is confirmed by the FCL signed distance searched on
     [s_c, 1] with the search of method 2. Only confirmed contacts fail the check (a UAV that

@@ -151,7 +151,7 @@ class SwarmController:
                     "channel delays the plans itself; use sequential)",
                     "mpc.coordination",
                 )
-            if getattr(model, "velocity_change_bounds", None) is None:
+            if model.velocity_change_bounds() is None:
                 name = getattr(model, "name", type(model).__name__)
                 raise ConfigurationError(
                     f'is "synchronous", which needs the one-step stale-plan bound of the model '

@@ -935,7 +935,7 @@ class UAVController:
         return out
 
     def _problem(self, base: dict, free, ufix, tag) -> MPCProblem:
-        p = MPCProblem(
+        return MPCProblem(
             model=self.model,
             dt=self.dt,
             x0=base["x0"],
@@ -961,9 +961,8 @@ class UAVController:
             safety_horizon=base["safety_horizon"],
             substeps=self.settings.clearance_substeps,
             workspace_bounds=base["workspace"],
+            tag=tag,
         )
-        p.tag = tag
-        return p
 
 
 def reference_rows(settings: Any, model: MotionModel, dt: float) -> int:

@@ -254,6 +254,10 @@ class MPCProblem:
     workspace_bounds
         ``[x_min, x_max, y_min, y_max, z_min, z_max]`` (m) the positions must keep (the
         required margin already applied); infinite sides are unbounded.
+    tag
+        What the problem is, for the hooks that record it and the logs: the controller's
+        ``(uav_id, part)`` with part ``"xy"`` or ``"z"`` (the semi-decoupled subproblems),
+        ``"xyz"`` (coupled) or ``"eval"`` (the full plan evaluated); None otherwise.
     """
 
     def __init__(
@@ -284,7 +288,9 @@ class MPCProblem:
         safety_horizon: int | None = None,
         substeps: int = 1,
         workspace_bounds: np.ndarray | None = None,
+        tag: tuple[int, str] | None = None,
     ) -> None:
+        self.tag = tag
         self.model = model
         self.dt = float(dt)
         self.horizon = int(horizon)

@@ -207,6 +207,27 @@ class MotionModel(abc.ABC):
         """
         return np.clip(self.hold_control(x), lo, hi)
 
+    # --- optional: the margins of faulty links (swarmpc.framework.mission.faults) ---------
+
+    def velocity_change_bounds(self) -> tuple[float, float] | None:
+        """``(a_max, c_max)``: how fast (m/s^2) and how far (m/s) the world-frame velocity
+        can change, the bounds from which a stale or extrapolated plan's margin is computed.
+        Default None: the model does not say, and a channel with stale plans needs
+        ``faults.stale_margin = "none"``."""
+        return None
+
+    def tightened(self, position_error_m: float, dt: float) -> MotionModel | None:
+        """The model whose limits, met on a state measured with a position error up to
+        ``position_error_m`` (m), still hold on the true state (Table 5 on the true state under
+        noise). Default None: the model cannot, and position noise is refused."""
+        return None
+
+    def measured_position_drift(self, dt: float, n: int) -> float | None:
+        """How much a position error of 1 m in the measured state can grow over ``n`` steps
+        of ``dt`` (s) of the plan made from it (the factor of the noise margin). Default None:
+        the model does not say, and position noise is refused."""
+        return None
+
     def state_limit_violations(
         self, states: np.ndarray, controls: np.ndarray, dt: float, tol: float
     ) -> dict[str, int]:
@@ -383,6 +404,17 @@ class Obstacle(abc.ABC):
         around its openings); :mod:`swarmpc.obstacles.fcl_geometry` measures distances
         to the union.
         """
+
+    def fcl_base(self) -> tuple[float, Any] | None:
+        """For a solid that is :meth:`fcl_geometry` cut by a horizontal plane (FCL has no
+        such primitive, e.g. a half-ball): ``(z_b, piece)``, the solid being the pieces at
+        z >= z_b (m), and ``piece`` (as in :meth:`fcl_geometry`) an FCL solid whose nearest
+        point to any point below the plane is the solid's nearest point (a hemisphere: a
+        cylinder standing on its base disk). The exact FCL checks
+        (:mod:`swarmpc.obstacles.fcl_geometry`, ``swarmpc verify``) then measure below the
+        plane against ``piece`` and clip the continuous checks to z >= z_b. Default None:
+        the pieces are the solid."""
+        return None
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Analytic signed distance of points (..., 3) to the surface (m), shape (...)."""

@@ -242,17 +242,16 @@ class FaultSettings:
         e = self.noise_bound_m
         if e <= 0:
             return model, settings
-        tighten = getattr(model, "tightened", None)
-        if tighten is None:
-            raise ConfigurationError(
-                f"model {getattr(model, 'name', type(model).__name__)!r} cannot tighten its "
-                "limits for position noise (no tightened method)",
-                "faults.position_noise_m",
-            )
         try:
-            planned = tighten(e, dt)
+            planned = model.tightened(e, dt)
         except ConfigurationError as exc:
             raise ConfigurationError(exc.reason, "faults.position_noise_m") from None
+        if planned is None:
+            raise ConfigurationError(
+                f"model {getattr(model, 'name', type(model).__name__)!r} cannot tighten its "
+                "limits for position noise (its tightened() returns None)",
+                "faults.position_noise_m",
+            )
         rp = settings.protection_radius + math.sqrt(3.0) * e
         floor = max(settings.intrusion_floor, math.sqrt(3.0) * e)
         return planned, dataclasses.replace(
@@ -262,26 +261,25 @@ class FaultSettings:
     def margin_rule(self, model: Any, dt: float) -> MarginRule:
         """The :class:`MarginRule` of these faults for ``model`` (the true dynamics)."""
         scale = self.stale_scale
-        bounds = getattr(model, "velocity_change_bounds", None)
+        bounds = model.velocity_change_bounds()
         if bounds is None and scale > 0:
             raise ConfigurationError(
                 f"model {getattr(model, 'name', type(model).__name__)!r} has no "
                 'velocity_change_bounds; use stale_margin = "none"',
                 "faults.stale_margin",
             )
-        a_max, c_max = bounds() if bounds is not None else (0.0, 0.0)
+        a_max, c_max = bounds if bounds is not None else (0.0, 0.0)
         e = self.noise_bound_m
-        drift = getattr(model, "measured_position_drift", None)
-        if drift is None and e > 0:
+        drifts = [
+            model.measured_position_drift(dt, n) for n in range(1, self.max_plan_age_steps + 3)
+        ]
+        if e > 0 and any(g is None for g in drifts):
             raise ConfigurationError(
                 f"model {getattr(model, 'name', type(model).__name__)!r} has no "
                 "measured_position_drift",
                 "faults.position_noise_m",
             )
-        gains = tuple(
-            drift(dt, n) if drift is not None else 1.0
-            for n in range(1, self.max_plan_age_steps + 3)
-        )
+        gains = tuple(1.0 if g is None else g for g in drifts)
         return MarginRule(
             dt=float(dt),
             a_max=float(a_max),
