@@ -20,6 +20,18 @@ than to pass (none of the controller's parameters was set on them).
   only be flown around; the case that set the safety horizon's default, docs/safety.md).
 - ``slalom_12``: 12 UAVs in a 3 x 4 grid through staggered yawed buildings.
 
+Second round (written after the safety horizon went to 18 steps, to test it on parameters
+outside the generator's ranges; flown once as they are, nothing tuned on them):
+
+- ``headon_fast``: a 20 m sphere head-on at 10 m/s (closing at 18 m/s), 2 m off the track.
+- ``fast_crossing``: an unlimited storm cell of radius 12 m crossing the track at 6 m/s, timed
+  to reach it when the formation does.
+- ``window_low``: a 1 m thick wall whose only window (14 m x 10 m) is 2-12 m above the ground,
+  below the flight level of 15 m; hexagon, then a column for the window, then the hexagon.
+- ``wall_and_mover``: a thin wall with a centred window and a 9 m sphere drifting across in
+  front of it at 3 m/s.
+- ``forest_turn_12``: 12 UAVs in a 3 x 4 grid turning 60 deg left through unlimited trees.
+
 Every course starts with every UAV clear of every obstacle's protection zone and is passable
 with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
 """
@@ -227,6 +239,75 @@ def courses() -> dict[str, dict[str, Any]]:
              "half_width_x_m": 14.0, "half_width_y_m": 6.0, "z_min_m": 0.0, "z_max_m": 30.0,
              "yaw_deg": 20.0 * side}  # fmt: skip
         )
+    out["headon_fast"] = course(
+        "headon-fast",
+        "hexagon; a 20 m sphere head-on at 10 m/s, 2 m off the track",
+        35.0,
+        HEXAGON,
+        [{"kind": "sphere", "name": "fast ball", "x_m": 2.0, "y_m": 420.0, "z_m": 15.0,
+          "radius_m": 20.0, "velocity_mps": [0.0, -10.0, 0.0]}],  # fmt: skip
+        seed=31,
+    )
+    # the cell reaches the track (x = 0) at t = 20 s, when the leader is at y = 160
+    out["fast_crossing"] = course(
+        "fast-crossing",
+        "hexagon; an unlimited 12 m storm cell crossing the track at 6 m/s",
+        40.0,
+        HEXAGON,
+        [{"kind": "cylinder", "name": "fast cell", "x_m": -120.0, "y_m": 160.0,
+          "radius_m": 12.0, "height_m": INF, "velocity_mps": [6.0, 0.0, 0.0]}],  # fmt: skip
+        seed=32,
+    )
+    low = {
+        "kind": "wall", "name": "low window wall", "x0_m": -50.0, "y0_m": 170.0, "x1_m": 50.0,
+        "y1_m": 170.0, "thickness_m": 1.0, "z_min_m": 0.0, "z_max_m": 35.0,
+        "openings": [{"start_m": 43.0, "end_m": 57.0, "z_min_m": 2.0, "z_max_m": 12.0}],
+    }  # fmt: skip
+    out["window_low"] = course(
+        "window-low",
+        "hexagon -> column -> hexagon; the only window is 2-12 m above the ground, below the "
+        "flight level",
+        40.0,
+        HEXAGON,
+        [low],
+        seed=33,
+        phases=[(0.0, 8.0, "hexagon", HEXAGON), (8.0, 28.0, "column", COLUMN),
+                (28.0, 40.0, "hexagon", HEXAGON)],  # fmt: skip
+    )
+    mid = {
+        "kind": "wall", "name": "wall", "x0_m": -50.0, "y0_m": 190.0, "x1_m": 50.0,
+        "y1_m": 190.0, "thickness_m": 0.8, "z_min_m": 0.0, "z_max_m": 30.0,
+        "openings": [{"start_m": 42.0, "end_m": 58.0, "z_min_m": 8.0, "z_max_m": 22.0}],
+    }  # fmt: skip
+    out["wall_and_mover"] = course(
+        "wall-and-mover",
+        "hexagon -> column -> hexagon; a 9 m sphere drifts across in front of a thin wall's "
+        "window",
+        45.0,
+        HEXAGON,
+        [mid, {"kind": "sphere", "name": "drifter", "x_m": -60.0, "y_m": 150.0, "z_m": 15.0,
+               "radius_m": 9.0, "velocity_mps": [3.0, 0.0, 0.0]}],  # fmt: skip
+        seed=34,
+        phases=[(0.0, 8.0, "hexagon", HEXAGON), (8.0, 32.0, "column", COLUMN),
+                (32.0, 45.0, "hexagon", HEXAGON)],  # fmt: skip
+    )
+    # the leader turns left 4 deg/s for 15 s (60 deg) from t = 10 s; trees along the bend
+    bend = [
+        tree("b1", -6.0, 70.0, 2.0, INF), tree("b2", 20.0, 95.0, 3.0, INF),
+        tree("b3", -25.0, 120.0, 2.5, INF), tree("b4", -10.0, 150.0, 2.0, INF),
+        tree("b5", -55.0, 150.0, 3.0, INF), tree("b6", -40.0, 185.0, 2.5, INF),
+        tree("b7", -85.0, 175.0, 2.0, INF), tree("b8", -110.0, 215.0, 3.0, INF),
+        tree("b9", -135.0, 190.0, 2.5, INF), tree("b10", -160.0, 240.0, 2.0, INF),
+    ]  # fmt: skip
+    out["forest_turn_12"] = course(
+        "forest-turn-12",
+        "12 UAVs in a 3 x 4 grid turning 60 deg left through unlimited trees",
+        40.0,
+        grid(3, 4, 10.0),
+        bend,
+        seed=35,
+        segments=[(0.0, 10.0, 0.0), (10.0, 25.0, -4.0), (25.0, 40.0, 0.0)],
+    )
     out["slalom_12"] = course(
         "slalom-12",
         "12 UAVs in a 3 x 4 grid through staggered yawed buildings",
