@@ -1,35 +1,9 @@
 """Safety sweeps: communication faults, and seeded courses certified run by run.
 
-Fault sweep (``swarmpc validate --faults``)
-    The scenario (default: the paper's) flown with ``packet_loss`` in ``losses``,
-    ``delay_steps`` in ``delays`` and ``position_noise_m`` in ``noises`` (every combination;
-    the other ``[faults]`` keys, e.g. the margins, are the scenario's;
-    :mod:`swarmpc.framework.mission.faults`), one run per cell: min separation and
-    separation violations (pairs closer than 2 R^p) at the samples and along the steps,
-    collisions (steps whose segment enters an obstacle), Table 5 violations, all on the
-    true states, the formation error (mean and final, horizontal)
-    and the steps without a plan that holds every hard row, against loss rate, delay and
-    noise, with a figure.
-
-Safety sweep (``swarmpc sweep safety``, ``python -m swarmpc.validation.sweeps safety``)
-    Seeded courses of each family (:mod:`swarmpc.framework.io.courses`; ``field``: the obstacle
-    fields of :mod:`swarmpc.framework.io.generator`, N UAVs and M obstacles, 30 s) flown by each
-    solver in closed loop, written as result directories and certified with
-    :func:`swarmpc.framework.analysis.verify.verify_result`; a seed whose course the generator
-    cannot place is excluded and listed (``--seeds N`` flies the first N seeds it accepts). Per
-    family and solver: runs, certified runs, collisions, separation violations, protection-zone
-    intrusions, Table 5 violations, formation regained (and the median time to regain), and
-    the failing seeds with the first failing check (``safety.json``, ``safety.csv``,
-    ``safety.md``).
-
-    ``--courses``: hand-written course files (:class:`CourseFile`, :func:`course_files`)
-    instead of the families, each flown with its own UAVs, obstacles and seed and reported
-    under its file's stem (in place of the family), with the same columns and certificate.
-
-Every run is an independent task on a :class:`concurrent.futures.Executor`. The fault sweep
-is :mod:`swarmpc.validation.fault_flights`, the safety sweep
-:mod:`swarmpc.validation.safety_flights` (its report :mod:`swarmpc.validation.safety_report`);
-this module gathers their public names and is the ``python -m`` entry of the safety sweep.
+The fault sweep (``swarmpc validate --faults``) is :mod:`swarmpc.validation.fault_flights`;
+the safety sweep (``swarmpc sweep safety``, ``python -m swarmpc.validation.sweeps safety``) is
+:mod:`swarmpc.validation.safety_flights`, its report :mod:`swarmpc.validation.safety_report`.
+This module gathers their public names and is the ``python -m`` entry of the safety sweep.
 """
 
 from __future__ import annotations

@@ -124,6 +124,31 @@ def grid(rows: int, cols: int, spacing: float) -> list[list[float]]:
     ]
 
 
+def window_wall(
+    name: str,
+    y: float,
+    x0: float,
+    x1: float,
+    thickness: float,
+    top: float,
+    opening: tuple[float, float, float, float],
+) -> dict[str, Any]:
+    """A wall across the track at ``y`` from x0 to x1, from the ground to ``top``, with one
+    opening ``(start, end, z_min, z_max)`` (m along the wall from x0, m up)."""
+    start, end, lo, hi = opening
+    return {
+        "kind": "wall", "name": name, "x0_m": x0, "y0_m": y, "x1_m": x1, "y1_m": y,
+        "thickness_m": thickness, "z_min_m": 0.0, "z_max_m": top,
+        "openings": [{"start_m": start, "end_m": end, "z_min_m": lo, "z_max_m": hi}],
+    }  # fmt: skip
+
+
+def column_phases(t0: float, t1: float, duration: float) -> list:
+    """Hexagon, a column from ``t0`` to ``t1`` (s), then the hexagon to ``duration``."""
+    return [(0.0, t0, "hexagon", HEXAGON), (t0, t1, "column", COLUMN),
+            (t1, duration, "hexagon", HEXAGON)]  # fmt: skip
+
+
 def courses() -> dict[str, dict[str, Any]]:
     out = {}
     out["descending_sphere"] = course(
@@ -131,8 +156,17 @@ def courses() -> dict[str, dict[str, Any]]:
         "hexagon; a 12 m sphere head-on at 2 m/s, sinking at 1.2 m/s through the flight level",
         40.0,
         HEXAGON,
-        [{"kind": "sphere", "name": "sinking", "x_m": 3.0, "y_m": 200.0, "z_m": 45.0,
-          "radius_m": 12.0, "velocity_mps": [0.0, -2.0, -1.2]}],  # fmt: skip
+        [
+            {
+                "kind": "sphere",
+                "name": "sinking",
+                "x_m": 3.0,
+                "y_m": 200.0,
+                "z_m": 45.0,
+                "radius_m": 12.0,
+                "velocity_mps": [0.0, -2.0, -1.2],
+            }
+        ],  # fmt: skip
         seed=21,
     )
     # the leader turns 90 deg right between 12 s and 27 s (6 deg/s): its track bends from
@@ -164,8 +198,14 @@ def courses() -> dict[str, dict[str, Any]]:
         tree("r4", -35.0, 190.0, 2.0), tree("r5", 38.0, 200.0, 3.0), tree("r6", 5.0, 240.0, 2.5),
     ]  # fmt: skip
     rng_trees.append(
-        {"kind": "sphere", "name": "balloon", "x_m": -12.0, "y_m": 215.0, "z_m": 15.0,
-         "radius_m": 8.0}  # fmt: skip
+        {
+            "kind": "sphere",
+            "name": "balloon",
+            "x_m": -12.0,
+            "y_m": 215.0,
+            "z_m": 15.0,
+            "radius_m": 8.0,
+        }  # fmt: skip
     )
     out["ring_20"] = course(
         "ring-20",
@@ -180,8 +220,17 @@ def courses() -> dict[str, dict[str, Any]]:
         "hexagon; an 8 m sphere overtakes from 70 m behind at 16 m/s along the track",
         30.0,
         HEXAGON,
-        [{"kind": "sphere", "name": "overtaker", "x_m": 1.0, "y_m": -70.0, "z_m": 15.0,
-          "radius_m": 8.0, "velocity_mps": [0.0, 16.0, 0.0]}],  # fmt: skip
+        [
+            {
+                "kind": "sphere",
+                "name": "overtaker",
+                "x_m": 1.0,
+                "y_m": -70.0,
+                "z_m": 15.0,
+                "radius_m": 8.0,
+                "velocity_mps": [0.0, 16.0, 0.0],
+            }
+        ],  # fmt: skip
         seed=24,
     )
     out["dome_under_ceiling"] = course(
@@ -189,16 +238,20 @@ def courses() -> dict[str, dict[str, Any]]:
         "hexagon; a 40 m hemisphere on the track under a 35 m ceiling",
         45.0,
         HEXAGON,
-        [{"kind": "hemisphere", "name": "dome", "x_m": 0.0, "y_m": 200.0, "z_m": 0.0,
-          "radius_m": 40.0}],  # fmt: skip
+        [
+            {
+                "kind": "hemisphere",
+                "name": "dome",
+                "x_m": 0.0,
+                "y_m": 200.0,
+                "z_m": 0.0,
+                "radius_m": 40.0,
+            }
+        ],  # fmt: skip
         seed=25,
         workspace={"z_max_m": 35.0},
     )
-    wall = {
-        "kind": "wall", "name": "wall", "x0_m": -60.0, "y0_m": 180.0, "x1_m": 60.0,
-        "y1_m": 180.0, "thickness_m": 1.0, "z_min_m": 0.0, "z_max_m": 40.0,
-        "openings": [{"start_m": 78.0, "end_m": 92.0, "z_min_m": 9.0, "z_max_m": 21.0}],
-    }  # fmt: skip
+    wall = window_wall("wall", 180.0, -60.0, 60.0, 1.0, 40.0, (78.0, 92.0, 9.0, 21.0))
     out["window_off_track"] = course(
         "window-off-track",
         "hexagon -> column -> hexagon; a 40 m wall whose only window is 25 m off the track",
@@ -206,8 +259,7 @@ def courses() -> dict[str, dict[str, Any]]:
         HEXAGON,
         [wall],
         seed=26,
-        phases=[(0.0, 8.0, "hexagon", HEXAGON), (8.0, 32.0, "column", COLUMN),
-                (32.0, 45.0, "hexagon", HEXAGON)],  # fmt: skip
+        phases=column_phases(8.0, 32.0, 45.0),
     )
     out["crossfire"] = course(
         "crossfire",
@@ -215,10 +267,24 @@ def courses() -> dict[str, dict[str, Any]]:
         40.0,
         HEXAGON,
         [
-            {"kind": "cylinder", "name": "cell west", "x_m": -84.0, "y_m": 170.0,
-             "radius_m": 8.0, "height_m": INF, "velocity_mps": [4.0, 0.0, 0.0]},
-            {"kind": "cylinder", "name": "cell east", "x_m": 84.0, "y_m": 200.0,
-             "radius_m": 8.0, "height_m": INF, "velocity_mps": [-4.0, 0.0, 0.0]},
+            {
+                "kind": "cylinder",
+                "name": "cell west",
+                "x_m": -84.0,
+                "y_m": 170.0,
+                "radius_m": 8.0,
+                "height_m": INF,
+                "velocity_mps": [4.0, 0.0, 0.0],
+            },
+            {
+                "kind": "cylinder",
+                "name": "cell east",
+                "x_m": 84.0,
+                "y_m": 200.0,
+                "radius_m": 8.0,
+                "height_m": INF,
+                "velocity_mps": [-4.0, 0.0, 0.0],
+            },
         ],  # fmt: skip
         seed=27,
     )
@@ -227,25 +293,50 @@ def courses() -> dict[str, dict[str, Any]]:
         "hexagon; an unlimited storm cell of radius 40 m centred on the track",
         45.0,
         HEXAGON,
-        [{"kind": "cylinder", "name": "storm", "x_m": 0.0, "y_m": 200.0, "radius_m": 40.0,
-          "height_m": INF}],  # fmt: skip
+        [
+            {
+                "kind": "cylinder",
+                "name": "storm",
+                "x_m": 0.0,
+                "y_m": 200.0,
+                "radius_m": 40.0,
+                "height_m": INF,
+            }
+        ],  # fmt: skip
         seed=29,
     )
     blocks = []
     for j in range(5):
         side = 1.0 if j % 2 == 0 else -1.0
         blocks.append(
-            {"kind": "box", "name": f"block {j + 1}", "x_m": side * 22.0, "y_m": 90.0 + 45.0 * j,
-             "half_width_x_m": 14.0, "half_width_y_m": 6.0, "z_min_m": 0.0, "z_max_m": 30.0,
-             "yaw_deg": 20.0 * side}  # fmt: skip
+            {
+                "kind": "box",
+                "name": f"block {j + 1}",
+                "x_m": side * 22.0,
+                "y_m": 90.0 + 45.0 * j,
+                "half_width_x_m": 14.0,
+                "half_width_y_m": 6.0,
+                "z_min_m": 0.0,
+                "z_max_m": 30.0,
+                "yaw_deg": 20.0 * side,
+            }  # fmt: skip
         )
     out["headon_fast"] = course(
         "headon-fast",
         "hexagon; a 20 m sphere head-on at 10 m/s, 2 m off the track",
         35.0,
         HEXAGON,
-        [{"kind": "sphere", "name": "fast ball", "x_m": 2.0, "y_m": 420.0, "z_m": 15.0,
-          "radius_m": 20.0, "velocity_mps": [0.0, -10.0, 0.0]}],  # fmt: skip
+        [
+            {
+                "kind": "sphere",
+                "name": "fast ball",
+                "x_m": 2.0,
+                "y_m": 420.0,
+                "z_m": 15.0,
+                "radius_m": 20.0,
+                "velocity_mps": [0.0, -10.0, 0.0],
+            }
+        ],  # fmt: skip
         seed=31,
     )
     # the cell reaches the track (x = 0) at t = 20 s, when the leader is at y = 160
@@ -254,15 +345,20 @@ def courses() -> dict[str, dict[str, Any]]:
         "hexagon; an unlimited 12 m storm cell crossing the track at 6 m/s",
         40.0,
         HEXAGON,
-        [{"kind": "cylinder", "name": "fast cell", "x_m": -120.0, "y_m": 160.0,
-          "radius_m": 12.0, "height_m": INF, "velocity_mps": [6.0, 0.0, 0.0]}],  # fmt: skip
+        [
+            {
+                "kind": "cylinder",
+                "name": "fast cell",
+                "x_m": -120.0,
+                "y_m": 160.0,
+                "radius_m": 12.0,
+                "height_m": INF,
+                "velocity_mps": [6.0, 0.0, 0.0],
+            }
+        ],  # fmt: skip
         seed=32,
     )
-    low = {
-        "kind": "wall", "name": "low window wall", "x0_m": -50.0, "y0_m": 170.0, "x1_m": 50.0,
-        "y1_m": 170.0, "thickness_m": 1.0, "z_min_m": 0.0, "z_max_m": 35.0,
-        "openings": [{"start_m": 43.0, "end_m": 57.0, "z_min_m": 2.0, "z_max_m": 12.0}],
-    }  # fmt: skip
+    low = window_wall("low window wall", 170.0, -50.0, 50.0, 1.0, 35.0, (43.0, 57.0, 2.0, 12.0))
     out["window_low"] = course(
         "window-low",
         "hexagon -> column -> hexagon; the only window is 2-12 m above the ground, below the "
@@ -271,25 +367,28 @@ def courses() -> dict[str, dict[str, Any]]:
         HEXAGON,
         [low],
         seed=33,
-        phases=[(0.0, 8.0, "hexagon", HEXAGON), (8.0, 28.0, "column", COLUMN),
-                (28.0, 40.0, "hexagon", HEXAGON)],  # fmt: skip
+        phases=column_phases(8.0, 28.0, 40.0),
     )
-    mid = {
-        "kind": "wall", "name": "wall", "x0_m": -50.0, "y0_m": 190.0, "x1_m": 50.0,
-        "y1_m": 190.0, "thickness_m": 0.8, "z_min_m": 0.0, "z_max_m": 30.0,
-        "openings": [{"start_m": 42.0, "end_m": 58.0, "z_min_m": 8.0, "z_max_m": 22.0}],
-    }  # fmt: skip
+    mid = window_wall("wall", 190.0, -50.0, 50.0, 0.8, 30.0, (42.0, 58.0, 8.0, 22.0))
     out["wall_and_mover"] = course(
         "wall-and-mover",
-        "hexagon -> column -> hexagon; a 9 m sphere drifts across in front of a thin wall's "
-        "window",
+        "hexagon -> column -> hexagon; a 9 m sphere drifts across in front of a thin wall's window",
         45.0,
         HEXAGON,
-        [mid, {"kind": "sphere", "name": "drifter", "x_m": -60.0, "y_m": 150.0, "z_m": 15.0,
-               "radius_m": 9.0, "velocity_mps": [3.0, 0.0, 0.0]}],  # fmt: skip
+        [
+            mid,
+            {
+                "kind": "sphere",
+                "name": "drifter",
+                "x_m": -60.0,
+                "y_m": 150.0,
+                "z_m": 15.0,
+                "radius_m": 9.0,
+                "velocity_mps": [3.0, 0.0, 0.0],
+            },
+        ],  # fmt: skip
         seed=34,
-        phases=[(0.0, 8.0, "hexagon", HEXAGON), (8.0, 32.0, "column", COLUMN),
-                (32.0, 45.0, "hexagon", HEXAGON)],  # fmt: skip
+        phases=column_phases(8.0, 32.0, 45.0),
     )
     # the leader turns left 4 deg/s for 15 s (60 deg) from t = 10 s; trees along the bend
     bend = [
