@@ -108,7 +108,7 @@ def test_the_short_horizon_no_longer_hides_a_wall_three_seconds_away():
     assert p_paper.evaluate(p_paper.hold_plan()).feasible
     ours = dataclasses.replace(sc.mpc, horizon_short=3)
     p_ours, _ = single_uav_problem(sc, x0, ours)
-    assert p_ours.horizon == 3 and p_ours.safety_horizon == ours.safety_horizon > 6
+    assert p_ours.horizon == 3 and p_ours.safety_horizon == ours.safety_steps(sc.dt) > 6
     assert not p_ours.evaluate(p_ours.hold_plan()).feasible
 
 
@@ -234,7 +234,30 @@ def test_safety_layer_counts():
     }
 
 
-@pytest.mark.parametrize("key,value", [("safety_horizon", -1), ("clearance_substeps", -1)])
+def test_the_safety_horizon_is_a_time_whatever_the_sample_period():
+    """Default: 9 s of look-ahead, 18 steps at the paper's 0.5 s and 36 at 0.25 s (a step
+    count alone would halve the look-ahead of a faster-sampled scenario); an explicit
+    ``safety_horizon`` (steps) wins, 0 included (the paper's setting); the controller's
+    problems use it."""
+    from swarmpc.framework.core.settings import MPCSettings
+
+    m = MPCSettings()
+    assert m.safety_horizon is None and m.safety_time_s == 9.0
+    assert [m.safety_steps(dt) for dt in (0.5, 0.25, 1.0, 0.4)] == [18, 36, 9, 23]
+    assert MPCSettings(safety_horizon=10).safety_steps(0.25) == 10
+    assert MPCSettings(safety_horizon=0).safety_steps(0.5) == 0
+    assert MPCSettings(safety_time_s=3.0).safety_steps(0.5) == 6
+    sc = course([thin_wall(44.0, thickness=2.0)], n=1)
+    x0 = np.array([0.0, 0.0, 15.0, 0.0, 12.0, 0.0])
+    for dt, steps in ((0.5, 18), (0.25, 36)):
+        p, _ = single_uav_problem(dataclasses.replace(sc, dt=dt), x0, sc.mpc)
+        assert p.safety_horizon == steps
+
+
+@pytest.mark.parametrize(
+    "key,value",
+    [("safety_horizon", -1), ("clearance_substeps", -1), ("safety_time_s", -1.0)],
+)
 def test_bad_safety_settings_name_the_key(key, value):
     from swarmpc.framework.core.errors import ConfigurationError
     from swarmpc.framework.core.settings import MPCSettings

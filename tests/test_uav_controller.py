@@ -201,7 +201,7 @@ def test_lower_priority_plans_are_ignored_higher_ones_avoided(one_uav):
     assert np.array_equal(low.plan, alone.plan) and low.cost == alone.cost
     assert all(len(n) == 1 for n in seen_high)
     # the plan over the safety horizon of the hard rows, max(N_p, N_s) + 1 samples
-    ns = max(high.horizon, sc.mpc.safety_horizon)
+    ns = max(high.horizon, sc.mpc.safety_steps(sc.dt))
     held = np.repeat(near[-1:], max(ns + 1 - len(near), 0), axis=0)  # extended, at rest
     expected = np.vstack([near, held])[: ns + 1]
     np.testing.assert_array_equal(seen_high[0][0].reshape(ns + 1, 3), expected)
@@ -231,7 +231,7 @@ def test_short_plan_extrapolated_at_constant_velocity(one_uav):
     sc, x, ref, near = one_uav
     q = near[:2] + np.array([[0.0, 0.0, 0.0], [0.0, 7.0, 0.0]])  # 7 m per sample along y
     rec, seen = solve_recording(sc, x, ref, [NeighbourPlan(0, q, 1)], priority=2)
-    ns = max(rec.horizon, sc.mpc.safety_horizon)  # the hard rows' horizon
+    ns = max(rec.horizon, sc.mpc.safety_steps(sc.dt))  # the hard rows' horizon
     got = seen[0][0].reshape(ns + 1, 3)
     expected = q[0] + np.arange(ns + 1)[:, None] * [0.0, 7.0, 0.0]
     np.testing.assert_allclose(got, expected, atol=1e-12)

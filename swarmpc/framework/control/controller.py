@@ -344,7 +344,7 @@ class SwarmController:
         mutual = lower and self.faults.mutual_margin == "closing"  # type: ignore[union-attr]
         if mutual:  # the constant-velocity continuations of faults.closing_pair
             pos, vel = self.model.kinematics(seen)
-            horizon_s = self.settings.safety_horizon * self.dt
+            horizon_s = self.settings.safety_steps(self.dt) * self.dt
         for i, rank in ranks.items():
             ch.deliver(k)
             nbs = []

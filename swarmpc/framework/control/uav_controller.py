@@ -272,8 +272,10 @@ class UAVController:
         )
         #: longest N_p (the reference must cover max(N_p) + 1 samples)
         self.max_horizon = max(s.horizon_long, s.horizon_short)
+        #: N_s (steps) at this tau: mpc.safety_horizon, or mpc.safety_time_s (docs/safety.md)
+        self.safety_steps = s.safety_steps(self.dt)
         #: steps over which the hard rows are evaluated: max(N_p, N_s) (docs/safety.md)
-        self.constraint_horizon = max(self.max_horizon, s.safety_horizon)
+        self.constraint_horizon = max(self.max_horizon, self.safety_steps)
         #: largest distance (m) a UAV moves in one sample (Table 5 speed bounds, eq. 3)
         self.step_reach = max_step_displacement(model, self.dt)
         #: distance (m) a UAV can cover within the constraint horizon
@@ -840,7 +842,7 @@ class UAVController:
         """Everything of the problem that does not depend on which controls are free."""
         s = self.settings
         rp = s.protection_radius
-        ns = max(horizon, s.safety_horizon)  # the hard rows' horizon (docs/safety.md)
+        ns = max(horizon, self.safety_steps)  # the hard rows' horizon (docs/safety.md)
         # obstacles whose clearance can matter within the safety horizon: the signed
         # distance is 1-Lipschitz and the UAV moves at most step_reach per sample, so an
         # obstacle farther than N_s step_reach + R^p (+ half a sub-step of the continuous

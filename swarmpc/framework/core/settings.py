@@ -97,16 +97,20 @@ class MPCSettings:
         A plan is feasible when the summed positive part of its hard-constraint rows is at
         most this. Shared by every solver.
     safety_horizon
-        N_s: the hard rows (eq. 5, clearance, separation, workspace) are evaluated over
-        max(N_p, N_s) steps, the plan continued beyond N_p by the model's continuation of
+        N_s (steps): the hard rows (eq. 5, clearance, separation, workspace) are evaluated
+        over max(N_p, N_s) steps, the plan continued beyond N_p by the model's continuation of
         its last control (the paper's model: a constant turn rate and climb rate), while the
-        cost keeps eq. 23's N_p. Default 18 (9 s at tau = 0.5 s): the time the paper's model
-        needs to turn 90 deg at Table 5's largest yaw rate (10 deg/s), so that a certified
-        plan's continuation holds a whole turn away from anything ahead that cannot be
-        climbed over (an unlimited storm cell, a hemisphere under a ceiling); with 10 steps
-        (5 s) a UAV heading at a 40 m storm cell was certified into a turn it could no longer
-        finish (docs/safety.md, "The safety horizon"). ``0`` is the paper's setting
-        (constraints on N_p only).
+        cost keeps eq. 23's N_p. Default None: the steps that cover ``safety_time_s`` at the
+        scenario's tau, rounded up (:meth:`safety_steps`; 18 at the paper's 0.5 s). ``0`` is
+        the paper's setting (constraints on N_p only).
+    safety_time_s
+        The safety horizon in seconds when ``safety_horizon`` is None. Default 9 s: the time
+        the paper's model needs to turn 90 deg at Table 5's largest yaw rate (10 deg/s), so
+        that a certified plan's continuation holds a whole turn away from anything ahead that
+        cannot be climbed over (an unlimited storm cell, a hemisphere under a ceiling); with
+        5 s a UAV heading at a 40 m storm cell was certified into a turn it could no longer
+        finish (docs/safety.md, "The safety horizon"). A time, not a step count, so that a
+        scenario with another tau keeps the same look-ahead.
     clearance_substeps
         M: each step's segment p(s) -> p(s+1) is cut into M sub-steps and the clearance row
         of a sub-step is the certified lower bound (f_0 + f_1 - h) / 2 of the signed distance
@@ -198,7 +202,8 @@ class MPCSettings:
     intrusion_rule: Literal["no_growth", "strict"] = "no_growth"
     intrusion_floor: float = 0.0
     feasibility_tolerance: float = 1e-6
-    safety_horizon: int = 18
+    safety_horizon: int | None = None
+    safety_time_s: float = 9.0
     clearance_substeps: int = 4
     safety_layer: Literal["manoeuvres", "off"] = "manoeuvres"
     lower_priority_rows: bool = True
@@ -210,12 +215,20 @@ class MPCSettings:
     def __post_init__(self) -> None:
         for name in ("horizon_long", "horizon_short", "control_horizon"):
             check_integer(getattr(self, name), f"mpc.{name}", 1)
-        check_integer(
-            self.safety_horizon,
-            "mpc.safety_horizon",
-            0,
-            200,
-            why="steps; 0: the prediction horizon",
+        if self.safety_horizon is not None:
+            check_integer(
+                self.safety_horizon,
+                "mpc.safety_horizon",
+                0,
+                200,
+                why="steps; 0: the prediction horizon; absent: safety_time_s",
+            )
+        check_number(
+            self.safety_time_s,
+            "mpc.safety_time_s",
+            lo=0.0,
+            hi=600.0,
+            why="seconds of look-ahead of the hard rows (a sanity bound)",
         )
         check_integer(
             self.clearance_substeps,
@@ -287,6 +300,14 @@ class MPCSettings:
         u = self.uav_activation_distance
         if u is not None:
             check_number(u, "mpc.uav_activation_distance", lo=0.0, strict_lo=True)
+
+    def safety_steps(self, dt: float) -> int:
+        """N_s (steps) at the sample period ``dt`` (s): ``safety_horizon`` when set, else
+        ``ceil(safety_time_s / dt)`` (18 for 9 s at 0.5 s; a 1e-9 tolerance keeps an exact
+        multiple from rounding up)."""
+        if self.safety_horizon is not None:
+            return int(self.safety_horizon)
+        return int(math.ceil(self.safety_time_s / dt - 1e-9))
 
     @property
     def uav_activation(self) -> float:
