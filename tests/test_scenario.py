@@ -6,6 +6,7 @@ text extraction garbled (noted in ``paper.toml``), typed in here by hand.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pickle
 import re
@@ -200,6 +201,9 @@ def test_summary(paper):
     assert "apcmpio" in text
     assert "hexagon" in text and "triangle" in text
     assert "UAV1" in text
+    assert "safety 18 (9 s)" in text  # 9 s of look-ahead at dt = 0.5 s
+    fast = dataclasses.replace(paper, dt=0.25)
+    assert "safety 36 (9 s)" in summary(fast)
 
 
 def test_pickle(paper):

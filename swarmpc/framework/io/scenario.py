@@ -425,6 +425,13 @@ def _source_label(source: str | None) -> str:
     return f"{source} (shipped)" if is_shipped_name(source) else source
 
 
+def _safety_text(steps: int, dt: float) -> str:
+    """The safety horizon N_s as :func:`summary` prints it."""
+    if steps == 0:
+        return "safety 0 (hard rows on N_p only)"
+    return f"safety {steps} ({steps * dt:g} s)"
+
+
 def summary(s: Scenario) -> str:
     """A short human-readable summary of a scenario (printed by ``swarmpc check``)."""
     kinds: dict[str, int] = {}
@@ -449,7 +456,7 @@ def summary(s: Scenario) -> str:
         f"time       {s.duration:g} s = {s.n_steps} steps of dt = {s.dt:g} s, seed {s.seed}",
         f"solver     {s.solver_name} (options: {opts})",
         f"horizons   prediction {m.horizon_long} (long) / {m.horizon_short} (short), "
-        f"control {m.control_horizon}",
+        f"control {m.control_horizon}, " + _safety_text(m.safety_steps(s.dt), s.dt),
         f"formation  {phases}",
         f"leader     {len(s.leader.segments)} segments",
     ]
