@@ -38,6 +38,7 @@ from swarmpc.framework.core import registry
 from swarmpc.framework.core.errors import ConfigurationError, PluginError
 from swarmpc.framework.core.lazy import require
 from swarmpc.framework.core.settings import MPCSettings
+from swarmpc.framework.io.sections import DEFAULT_MODEL
 from swarmpc.framework.mission.workspace import KEYS as WORKSPACE_KEYS
 
 __all__ = [
@@ -283,7 +284,7 @@ def _model(table: Any, path: Path) -> Any:
     """The registered motion model of a ``[model]`` table (kind ``semi_decoupled`` when
     absent, the scenario format's default)."""
     table = dict(table) if isinstance(table, Mapping) else {}
-    kind = str(table.get("kind", "semi_decoupled"))
+    kind = str(table.get("kind", DEFAULT_MODEL))
     try:
         return registry.models.get(kind).from_config(table, "model")
     except (ConfigurationError, PluginError) as exc:

@@ -360,6 +360,15 @@ class Obstacle(abc.ABC):
     name: str
 
     @classmethod
+    def example_config(cls) -> dict[str, Any]:
+        """A scenario table that :meth:`from_config` accepts (contract checks, examples).
+
+        Required by the contract check unless it is given a table: the default raises
+        NotImplementedError, which the check reports as a missing hook.
+        """
+        raise NotImplementedError(f"{cls.__name__} does not define example_config()")
+
+    @classmethod
     @abc.abstractmethod
     def from_config(cls, table: Mapping[str, Any], path: str) -> Obstacle:
         """Build from a scenario table; raise ConfigurationError naming ``path`` on bad input."""

@@ -676,8 +676,11 @@ def check_obstacle(
 
     cfg: Any = example_config
     if cfg is None and obj is None:
+        own = _is_classmethod(cls, "example_config") and (
+            cls.example_config.__func__ is not Obstacle.example_config.__func__
+        )  # the protocol's default only raises
         if c.check(
-            _is_classmethod(cls, "example_config"),
+            own,
             "missing hook: classmethod example_config() returning a scenario table that "
             "from_config accepts (or pass example_config=)",
         ):
