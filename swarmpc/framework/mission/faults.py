@@ -26,7 +26,7 @@ The paper assumes perfect links. Scenario section ``[faults]``:
     keeps from a plan: ``"reachable"`` (default, the whole bound), ``"none"`` (nothing) or a
     number >= 0 (a scale on the bound).
 ``stale_margin_cap_m``
-    Upper limit (m) of the stale-plan part of the margin (default 9 m; ``inf``: no limit).
+    Upper limit (m) of the stale-plan part of the margin (default 12 m; ``inf``: no limit).
     From three samples of age on the bound exceeds the formation's spacing; the cap keeps
     the receivers able to find plans that also keep their obstacle clearance (see
     "Margins" below).
@@ -87,8 +87,11 @@ the cap the bound is sound but, from a delay of 3 samples on, wider than the for
 spacing (7.5 m in the paper's triangle): measured on the paper mission at a delay of 4
 samples, the uncapped margins (16-27 m) made the UAVs trade clearance for separation (7
 samples inside an obstacle, up to 4.5 m deep), a cap of 6 m let the separation fall to
-3.1-3.4 m with a loss of 0.5, and 9 m kept both at losses 0 and 0.5
-(docs/faults/faults.md).
+3.1-3.4 m with a loss of 0.5, and 9 m kept both at losses 0 and 0.5. At the 18-step safety
+horizon (9 s) the 9 m cap left one cell of the grid 0.22 m short along a step (noise 0.1 m,
+no loss, delay 4: 3.78 m at t = 5.7 s, UAV2-UAV3, the change to the hexagon;
+docs/faults/cap9_h18); 12 m keeps all 18 cells, and the 12 cells of each of two generated
+courses, at >= 2 R^p with no collision (docs/faults/faults.md, docs/faults/courses).
 
 With position noise (per-axis bound E), three measurement errors separate the planned from
 the true separation: the receiver's own position (its plan is off by it: x, y move with v
@@ -143,7 +146,7 @@ class FaultSettings:
     noise_bound_sigmas: float = 4.0
     max_plan_age_steps: int = 20
     stale_margin: str | float = "reachable"
-    stale_margin_cap_m: float = 9.0
+    stale_margin_cap_m: float = 12.0
     margin_growth: str = "free"
     priority_hold_m: float = 20.0
     mutual_margin: str = "closing"
