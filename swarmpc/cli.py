@@ -120,6 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="--faults: position-noise standard deviations (m), e.g. 0,0.1,0.2; "
         "default the scenario's",
     )
+    va.add_argument(
+        "--resume",
+        action="store_true",
+        help="--faults: keep the cells already in OUT/faults.jsonl, fly the missing ones",
+    )
     va.add_argument("--quiet", action="store_true", help="no progress output")
 
     rp = sub.add_parser(

@@ -366,3 +366,45 @@ def test_fault_sweep_writes_a_table_and_a_figure(tmp_path, capsys):
         assert float(r["min_separation_along_steps_m"]) <= float(r["min_separation_m"]) + 1e-9
         assert int(r["separation_violations_along_steps"]) >= 0
     assert "min separation at the samples / along steps (m)" in md
+
+
+def test_fault_sweep_journals_each_cell_and_resumes_only_the_missing_ones(
+    tmp_path, capsys, monkeypatch
+):
+    import swarmpc.validation.fault_flights as ff
+
+    out = tmp_path / "faults"
+    base = ["validate", "--faults", "--delays", "0", "--set", "scenario.duration_s=2"]
+    assert main([*base, "--losses", "0,1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    # one progress line per cell as it lands, and one journal line per cell (plus the header)
+    assert "1/2 noise 0 loss" in err and "2/2 noise 0 loss" in err
+    lines = (out / "faults.jsonl").read_text().splitlines()
+    assert len(lines) == 3 and "journal" in json.loads(lines[0])
+    first = list(csv.DictReader((out / "faults.csv").open()))
+
+    flown = []
+    real = ff.fault_task
+
+    def counting(scenario, loss, delay, noise, seed):
+        flown.append((loss, delay, noise))
+        return real(scenario, loss, delay, noise, seed)
+
+    monkeypatch.setattr(ff, "fault_task", counting)
+    assert main([*base, "--losses", "0,0.5,1", "--resume", "--out", str(out)]) == 0
+    assert "2 of 3 cells already in" in capsys.readouterr().err
+    assert flown == [(0.5, 0, 0.0)]
+    rows = list(csv.DictReader((out / "faults.csv").open()))
+    assert [r["packet_loss"] for r in rows] == ["0.0", "0.5", "1.0"]
+    assert rows[0] == first[0] and rows[2] == first[1]  # the journalled cells, read back
+
+    # a journal of another campaign (other overrides) is refused, naming the option
+    code = main([*base, "--losses", "0", "--set", "mpc.horizon_short=4", "--resume",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 2
+    assert "--resume" in capsys.readouterr().err and flown == [(0.5, 0, 0.0)]
+
+
+def test_resume_without_faults_is_refused(capsys):
+    assert main(["validate", "--resume", "--skip-closed-loop"]) == 2
+    assert "--resume: only with --faults" in capsys.readouterr().err

@@ -15,6 +15,7 @@ The tasks run on the executor of :func:`swarmpc.validation.executors.make_execut
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import shlex
 import sys
@@ -23,10 +24,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from swarmpc.framework.core.compile_cache import package_hash
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.validation.campaign import check_solvers, positive_int, report_dir, validate
 from swarmpc.validation.executors import check_workers, describe, make_executor
+from swarmpc.validation.fault_flights import fault_key
+from swarmpc.validation.journal import Journal
 from swarmpc.validation.sweeps import fault_sweep, write_fault_report
 
 
@@ -139,6 +143,27 @@ def _numbers(text: str, option: str, kind: type) -> list:
     return values
 
 
+#: the journal of the finished cells in the fault sweep's --out (``--resume`` reads it back)
+FAULT_JOURNAL = "faults.jsonl"
+
+
+def _file_sha(scenario: str | None) -> str | None:
+    """SHA-256 of a scenario file's content (None for a shipped name or the default)."""
+    path = Path(scenario) if scenario else None
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path and path.is_file() else None
+
+
+def _cell_line(r: dict[str, Any]) -> str:
+    """One fault-sweep cell on one line (the progress and the closing table)."""
+    return (
+        f"noise {r['position_noise_m']:g} loss {r['packet_loss']:.1f} delay "
+        f"{r['delay_steps']}: min separation {r['min_separation_m']:.2f} m (along steps "
+        f"{r['min_separation_along_steps_m']:.2f} m), collisions {r['collisions']}, Table 5 "
+        f"violations {r['table5_violations']}, formation error "
+        f"{r['formation_error_mean_m']:.2f} m"
+    )
+
+
 def _fault_sweep(args: Any) -> int:
     """``--faults``: the communication-fault sweep (swarmpc.validation.sweeps) over
     ``--noises`` x ``--losses`` x ``--delays``."""
@@ -178,6 +203,27 @@ def _fault_sweep(args: Any) -> int:
         f"fault sweep on {sc.name}: position noise {noises} m x packet loss {losses} x delay "
         f"{delays} steps"
     )
+    # every cell is journalled as it lands; --resume flies only the missing cells of the
+    # same campaign (same code, scenario, overrides and fault seed)
+    header = {
+        "code": package_hash(),
+        "scenario": args.scenario or "paper",
+        "scenario_sha256": _file_sha(args.scenario),
+        "set": list(args.set or ()),
+        "seed": sc.faults.seed,
+    }
+    journal = Journal(
+        out / FAULT_JOURNAL, fault_key, header, resume=bool(getattr(args, "resume", False))
+    )
+    total = len(noises) * len(losses) * len(delays)
+    done = [sum(1 for s in noises for p in losses for d in delays if (s, p, d) in journal)]
+    if done[0]:
+        say(f"{done[0]} of {total} cells already in {journal.path}: not flown again")
+
+    def tick(r: dict[str, Any]) -> None:
+        done[0] += 1
+        say(f"{done[0]}/{total} {_cell_line(r)}")
+
     with make_executor(args.workers, args.scheduler) as ex:
         rows = fault_sweep(
             sc,
@@ -186,17 +232,14 @@ def _fault_sweep(args: Any) -> int:
             noises=noises,
             executor=ex,
             seed=sc.faults.seed,
+            on_done=tick,
+            journal=journal,
         )
     path = write_fault_report(
         rows, out, command_line(args, out), sc.mpc.protection_radius, scenario=sc
     )
     for r in rows:
-        print(
-            f"noise {r['position_noise_m']:g} loss {r['packet_loss']:.1f} delay "
-            f"{r['delay_steps']}: min separation {r['min_separation_m']:.2f} m, collisions "
-            f"{r['collisions']}, Table 5 violations {r['table5_violations']}, formation error "
-            f"{r['formation_error_mean_m']:.2f} m"
-        )
+        print(_cell_line(r))
     print(path)
     return 0
 
@@ -206,6 +249,8 @@ def cmd_validate(args: Any) -> int:
     table; exit code 0."""
     if args.faults:
         return _fault_sweep(args)
+    if getattr(args, "resume", False):
+        raise ConfigurationError("only with --faults (the fault sweep's journal)", "--resume")
     n_seeds = positive_int(args.seeds, "--seeds")
     every = positive_int(args.every, "--every")
     check_workers(args.workers)

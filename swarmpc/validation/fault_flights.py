@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,8 @@ from swarmpc.framework.analysis.results import atomic_write
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.mission.faults import FaultSettings
+from swarmpc.validation.executors import SerialExecutor
+from swarmpc.validation.journal import Journal, run_tasks
 from swarmpc.validation.report import csv_text, md_table
 
 LOSSES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
@@ -83,6 +85,11 @@ def fault_task(scenario: Any, loss: float, delay: int, noise: float, seed: int) 
     return row
 
 
+def fault_key(row: dict[str, Any]) -> tuple[float, float, int]:
+    """The cell of a fault-sweep row: (noise, loss, delay)."""
+    return (float(row["position_noise_m"]), float(row["packet_loss"]), int(row["delay_steps"]))
+
+
 def fault_sweep(
     scenario: Any,
     *,
@@ -91,6 +98,8 @@ def fault_sweep(
     noises: Sequence[float] = NOISES,
     seed: int = 0,
     executor: Executor | None = None,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+    journal: Journal | None = None,
 ) -> list[dict[str, Any]]:
     """Rows of :func:`fault_task` over the noise x loss x delay grid (in that order).
 
@@ -105,6 +114,11 @@ def fault_sweep(
         Seed of the fault draws.
     executor
         Runs the cells (None: one after the other in this process).
+    on_done
+        Called with each new row as it lands (completion order; the progress of the CLI).
+    journal
+        Cells already in it (keyed by :func:`fault_key`) are not flown again; each new row is
+        added as it lands (:class:`~swarmpc.validation.journal.Journal`).
     """
     cells = [(float(p), int(d), float(s)) for s in noises for p in losses for d in delays]
     for p, d, s in cells:
@@ -114,11 +128,10 @@ def fault_sweep(
             raise ConfigurationError(f"must be >= 0, got {d}", "delays")
         if not s >= 0:
             raise ConfigurationError(f"must be >= 0, got {s}", "noises")
-    args = ([scenario] * len(cells), [c[0] for c in cells], [c[1] for c in cells])
-    rest = ([c[2] for c in cells], [seed] * len(cells))
-    if executor is None:
-        return [fault_task(*a) for a in zip(*args, *rest, strict=True)]
-    return list(executor.map(fault_task, *args, *rest))
+    tasks = [((s, p, d), (scenario, p, d, s, seed)) for p, d, s in cells]
+    ex = executor if executor is not None else SerialExecutor()
+    rows = run_tasks(tasks, fault_task, ex, journal=journal, on_done=on_done)
+    return [rows[(s, p, d)] for p, d, s in cells]
 
 
 # --------------------------------------------------------------------------- reports

@@ -12,7 +12,8 @@ different code is refused instead of mixed in.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Hashable, Iterable
+from collections.abc import Callable, Hashable, Iterable, Sequence
+from concurrent.futures import Executor, Future, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -131,3 +132,42 @@ class Journal:
     def missing(self, keys: Iterable[Hashable]) -> list[Hashable]:
         """The ``keys`` without a result, in their order."""
         return [k for k in keys if k not in self._rows]
+
+
+def run_tasks(
+    tasks: Sequence[tuple[Hashable, tuple[Any, ...]]],
+    fn: Callable[..., dict[str, Any]],
+    executor: Executor,
+    *,
+    journal: Journal | None = None,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[Hashable, dict[str, Any]]:
+    """Run ``fn(*args)`` for every ``(key, args)`` of ``tasks`` on ``executor``; returns the
+    rows by key.
+
+    A key already in ``journal`` is not run again (its row is read back); every new row is
+    added to the journal as it lands and passed to ``on_done`` (in completion order: the
+    progress of a command). What has landed is journalled before the next submission, so
+    that with a serial executor (which runs a task in ``submit``) every row is kept as soon
+    as it ends. A task that raises (an error of the campaign, not a result) raises here,
+    after the rows before it were journalled.
+    """
+    rows: dict[Hashable, dict[str, Any]] = {}
+    pending: dict[Future, Hashable] = {}
+
+    def land(fut: Future) -> None:
+        row = fut.result() if journal is None else journal.add(fut.result())
+        rows[pending.pop(fut)] = row
+        if on_done is not None:
+            on_done(row)
+
+    for key, args in tasks:
+        if journal is not None and key in journal:
+            rows[key] = journal.get(key)  # type: ignore[assignment]
+            continue
+        pending[executor.submit(fn, *args)] = key
+        for fut in [f for f in pending if f.done()]:
+            land(fut)
+    for fut in as_completed(list(pending)):
+        land(fut)
+    return rows

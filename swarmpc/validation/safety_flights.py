@@ -26,7 +26,7 @@ import math
 import statistics
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +39,7 @@ from swarmpc.framework.io.courses import MAX_COURSE_UAVS, CourseParams, course_t
 from swarmpc.framework.io.generator import MAX_OBSTACLES, GeneratorParams, generate_scenario
 from swarmpc.framework.io.scenario import load_scenario, scenario_from_table
 from swarmpc.validation.executors import SerialExecutor
-from swarmpc.validation.journal import Journal
+from swarmpc.validation.journal import Journal, run_tasks
 
 #: families of the safety sweep: the course families and the generator's obstacle fields
 SAFETY_FAMILIES = ("forest", "walls", "urban", "movers", "mixed", "field")
@@ -485,30 +485,8 @@ def safety_sweep(
     order = [(c, int(s), name) for c in cases for s in seeds[c.name] for name in solvers]
     rank = {c.name: {int(s): i for i, s in enumerate(seeds[c.name])} for c in cases}
     todo = sorted(order, key=lambda t: rank[t[0].name][t[1]])  # stable: seed-major
-    rows: dict[tuple[str, int, str], dict[str, Any]] = {}
-    pending: set[Future] = set()
-
-    def land(fut: Future) -> None:
-        # in this thread: a task that raised (not a flight that failed, which is a row)
-        # raises here, after the rows before it were journalled
-        row = fut.result() if journal is None else journal.add(fut.result())
-        rows[journal_key(row)] = row
-        if on_done is not None:
-            on_done(row)
-
-    for case, seed, name in todo:
-        key = (case.name, seed, name)
-        if journal is not None and key in journal:
-            rows[key] = journal.get(key)  # type: ignore[assignment]
-            continue
-        pending.add(ex.submit(safety_task, case, seed, name, str(out)))
-        # what has landed is journalled before the next submission: with the serial
-        # executor (which flies in ``submit``) every flight is kept as soon as it ends
-        for fut in [f for f in pending if f.done()]:
-            pending.discard(fut)
-            land(fut)
-    for fut in as_completed(pending):
-        land(fut)
+    tasks = [((c.name, s, n), (c, s, n, str(out))) for c, s, n in todo]
+    rows = run_tasks(tasks, safety_task, ex, journal=journal, on_done=on_done)
     return [rows[(c.name, s, name)] for c, s, name in order]
 
 

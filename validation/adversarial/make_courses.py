@@ -415,6 +415,151 @@ def courses() -> dict[str, dict[str, Any]]:
         blocks,
         seed=28,
     )
+    out.update(third_round())
+    return out
+
+
+def box(name: str, x: float, y: float, hx: float, hy: float, top: float, yaw: float = 0.0):
+    """A box from the ground to ``top`` centred at (x, y), half widths (hx, hy), yawed."""
+    return {"kind": "box", "name": name, "x_m": x, "y_m": y, "half_width_x_m": hx,
+            "half_width_y_m": hy, "z_min_m": 0.0, "z_max_m": top, "yaw_deg": yaw}  # fmt: skip
+
+
+def sphere(name: str, at: tuple[float, float, float], r: float, v=(0.0, 0.0, 0.0)):
+    """A sphere of radius ``r`` at ``at`` moving at ``v`` (m/s)."""
+    return {"kind": "sphere", "name": name, "x_m": at[0], "y_m": at[1], "z_m": at[2],
+            "radius_m": r, "velocity_mps": list(v)}  # fmt: skip
+
+
+def third_round() -> dict[str, dict[str, Any]]:
+    """The third round (see the module docstring)."""
+    out = {}
+    # a corridor 16 m wide between two 40 m walls under a 35 m ceiling, its axis yawed 8 deg
+    # off the track: at its far end the reference is 16.7 m to the side of its axis
+    yaw = 8.0
+    c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    mid = (60.0 * s, 100.0 + 60.0 * c)  # the axis from (0, 100), 120 m long, turned to +x
+    walls = [
+        box(f"canyon {side}", mid[0] + k * 9.0 * c, mid[1] - k * 9.0 * s, 1.0, 60.0, 40.0, yaw)
+        for side, k in (("west", -1.0), ("east", 1.0))
+    ]
+    out["canyon_skew"] = course(
+        "canyon-skew",
+        "hexagon -> column -> hexagon; a 16 m corridor under a ceiling, 8 deg off the track",
+        45.0,
+        HEXAGON,
+        walls,
+        seed=41,
+        phases=column_phases(5.0, 34.0, 45.0),
+        workspace={"z_max_m": 35.0},
+    )
+    # a U open toward the swarm, the track straight into its back wall; 25 m high under a
+    # 45 m ceiling: climb out or go round
+    out["u_trap"] = course(
+        "u-trap",
+        "hexagon; a 25 m U-shaped building open toward the swarm, the track into its back wall",
+        45.0,
+        HEXAGON,
+        [box("back", 0.0, 200.0, 30.0, 1.5, 25.0), box("west arm", -28.5, 180.0, 1.5, 20.0, 25.0),
+         box("east arm", 28.5, 180.0, 1.5, 20.0, 25.0)],  # fmt: skip
+        seed=42,
+        workspace={"z_max_m": 45.0},
+    )
+    # four movers reach the track within 8 s of each other, at different heights
+    out["four_movers"] = course(
+        "four-movers",
+        "hexagon; four spheres cross the track within 8 s: from both sides, head-on sinking, "
+        "from above",
+        40.0,
+        HEXAGON,
+        [sphere("west low", (-90.0, 150.0, 10.0), 7.0, (5.0, 0.0, 0.0)),
+         sphere("east high", (80.0, 190.0, 20.0), 6.0, (-4.0, 0.0, 0.0)),
+         sphere("head-on", (-3.0, 330.0, 24.0), 9.0, (0.0, -6.0, -0.4)),
+         sphere("from above", (6.0, 200.0, 60.0), 8.0, (0.0, 0.0, -2.0))],  # fmt: skip
+        seed=43,
+    )
+    trees = [
+        tree("f1", -12.0, 80.0, 2.5), tree("f2", 14.0, 95.0, 3.0), tree("f3", 2.0, 125.0, 2.0),
+        tree("f4", -24.0, 140.0, 3.0), tree("f5", 26.0, 150.0, 2.5), tree("f6", -4.0, 175.0, 3.5),
+        tree("f7", 18.0, 200.0, 2.0), tree("f8", -20.0, 215.0, 2.5), tree("f9", 5.0, 240.0, 3.0),
+    ]  # fmt: skip
+    trees.append(sphere("drifter", (-70.0, 170.0, 15.0), 8.0, (4.0, 0.0, 0.0)))
+    out["forest_mover_12"] = course(
+        "forest-mover-12",
+        "12 UAVs in a 3 x 4 grid through trees while an 8 m sphere drifts across among them",
+        40.0,
+        grid(3, 4, 10.0),
+        trees,
+        seed=44,
+    )
+    gates = [
+        window_wall("gate 1", 120.0, -50.0, 50.0, 0.6, 30.0, (28.0, 42.0, 8.0, 22.0)),
+        window_wall("gate 2", 170.0, -50.0, 50.0, 0.6, 30.0, (58.0, 72.0, 8.0, 22.0)),
+        window_wall("gate 3", 220.0, -50.0, 50.0, 0.6, 30.0, (28.0, 42.0, 8.0, 22.0)),
+    ]
+    out["gates_off_track"] = course(
+        "gates-off-track",
+        "hexagon -> column -> hexagon; three 100 m thin walls 50 m apart under a ceiling, "
+        "windows 15 m left, right, left of the straight track",
+        45.0,
+        HEXAGON,
+        gates,
+        seed=45,
+        phases=column_phases(6.0, 36.0, 45.0),
+        workspace={"z_max_m": 28.0},
+    )
+    # the leader slaloms (7 deg/s, heading within +-21 deg) through three 12 m windows
+    # centred on its track: at t = 15, 21, 27 s it is at x = -8.7, 0.0, -8.7 m; the windows
+    # overlap by 3.3 m, less than a UAV with its protection radius needs
+    slalom = [
+        window_wall("gate 1", 118.9, -50.0, 50.0, 0.6, 30.0, (35.3, 47.3, 9.0, 21.0)),
+        window_wall("gate 2", 165.9, -50.0, 50.0, 0.6, 30.0, (44.0, 56.0, 9.0, 21.0)),
+        window_wall("gate 3", 212.8, -50.0, 50.0, 0.6, 30.0, (35.3, 47.3, 9.0, 21.0)),
+    ]
+    out["slalom_gates"] = course(
+        "slalom-gates",
+        "hexagon -> column -> hexagon; the leader slaloms through three 12 m windows in thin "
+        "walls 47 m apart, under a ceiling",
+        45.0,
+        HEXAGON,
+        slalom,
+        seed=48,
+        segments=[(0.0, 9.0, 0.0), (9.0, 12.0, -7.0), (12.0, 18.0, 7.0), (18.0, 24.0, -7.0),
+                  (24.0, 27.0, 7.0), (27.0, 45.0, 0.0)],  # fmt: skip
+        phases=column_phases(5.0, 36.0, 45.0),
+        workspace={"z_max_m": 28.0},
+    )
+    out["slow_mover_ahead"] = course(
+        "slow-mover-ahead",
+        "hexagon; a 30 m high cylinder of radius 8 m moves along the track at 3 m/s ahead of "
+        "the swarm, under a 25 m ceiling: it must be passed at its side",
+        40.0,
+        HEXAGON,
+        [{"kind": "cylinder", "name": "slow", "x_m": 1.0, "y_m": 60.0, "radius_m": 8.0,
+          "height_m": 30.0, "velocity_mps": [0.0, 3.0, 0.0]}],  # fmt: skip
+        seed=46,
+        workspace={"z_max_m": 25.0},
+    )
+    # a wall yawed 40 deg across the track, its window on the track
+    wy, half = math.radians(40.0), 60.0
+    diag = {
+        "kind": "wall", "name": "diagonal", "x0_m": -half * math.cos(wy),
+        "y0_m": 180.0 - half * math.sin(wy), "x1_m": half * math.cos(wy),
+        "y1_m": 180.0 + half * math.sin(wy), "thickness_m": 1.0, "z_min_m": 0.0,
+        "z_max_m": 35.0,
+        "openings": [{"start_m": half - 8.0, "end_m": half + 8.0, "z_min_m": 8.0,
+                      "z_max_m": 22.0}],
+    }  # fmt: skip
+    out["diagonal_window"] = course(
+        "diagonal-window",
+        "hexagon -> column -> hexagon; a window on the track in a wall yawed 40 deg",
+        40.0,
+        HEXAGON,
+        [diag],
+        seed=47,
+        phases=column_phases(8.0, 30.0, 40.0),
+        workspace={"z_max_m": 30.0},
+    )
     return out
 
 
