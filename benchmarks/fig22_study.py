@@ -18,7 +18,8 @@ ranking of the solvers by median; ``--out DIR`` also writes ``DIR/fig22_study.js
 Usage::
 
     python benchmarks/fig22_study.py [--seeds 20] [--sensitivity-seeds 3]
-        [--solvers pso,pio,cmpio,apcmpio] [--workers 2] [--out docs/fig22]
+        [--solvers pso,pio,cmpio,apcmpio] [--decompositions z_xy,xy_z,coupled]
+        [--workers 2] [--out docs/fig22]
 """
 
 from __future__ import annotations
@@ -37,6 +38,13 @@ DECOMPOSITIONS: dict[str, list[str]] = {
     "semi z_xy (default)": [],
     "semi xy_z (paper's order)": ["mpc.semi_order=xy_z"],
     "coupled": ["mpc.decoupling=coupled"],
+}
+
+#: the short names of ``--decompositions``
+DECOMPOSITION_KEYS: dict[str, str] = {
+    "z_xy": "semi z_xy (default)",
+    "xy_z": "semi xy_z (paper's order)",
+    "coupled": "coupled",
 }
 
 #: part 2: setting name -> (scenario overrides of the solver options, solvers they apply to;
@@ -130,6 +138,11 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--sensitivity-seeds", type=int, default=3)
     ap.add_argument("--solvers", default="pso,pio,cmpio,apcmpio")
+    ap.add_argument(
+        "--decompositions",
+        default=",".join(DECOMPOSITION_KEYS),
+        help="part 1: comma-separated decompositions of z_xy, xy_z, coupled (default: all)",
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None)
     ap.add_argument(
@@ -141,12 +154,17 @@ def main() -> None:
     if a.report_only and not a.out:
         ap.error("--report-only needs --out")
     solvers = [s.strip() for s in a.solvers.split(",") if s.strip()]
+    chosen = [d.strip() for d in a.decompositions.split(",") if d.strip()]
+    unknown = [d for d in chosen if d not in DECOMPOSITION_KEYS]
+    if unknown or not chosen:
+        ap.error(f"--decompositions: unknown {unknown} (allowed: {', '.join(DECOMPOSITION_KEYS)})")
+    decompositions = {DECOMPOSITION_KEYS[d]: DECOMPOSITIONS[DECOMPOSITION_KEYS[d]] for d in chosen}
     # seed-major order (the sensitivity seeds of every variant first, then the remaining
     # seeds of the decompositions): a run stopped early leaves every cell with the same seeds
     tasks: list[tuple[str, list[str], str, int]] = []
     for seed in range(max(a.seeds, a.sensitivity_seeds)):
         if seed < a.seeds:
-            tasks += [(v, ov, s, seed) for v, ov in DECOMPOSITIONS.items() for s in solvers]
+            tasks += [(v, ov, s, seed) for v, ov in decompositions.items() for s in solvers]
         if seed < a.sensitivity_seeds:
             for v, (ov, only) in SENSITIVITY.items():
                 tasks += [(v, ov, s, seed) for s in solvers if only is None or s in only]
@@ -187,23 +205,29 @@ def main() -> None:
         "# Fig. 22 study: PSO, PIO, CMPIO, APCMPIO in closed loop",
         "",
         f"Command: `python benchmarks/fig22_study.py --seeds {a.seeds} --sensitivity-seeds "
-        f"{a.sensitivity_seeds} --solvers {','.join(solvers)} --workers {a.workers}"
+        f"{a.sensitivity_seeds} --solvers {','.join(solvers)} --decompositions "
+        f"{','.join(chosen)} --workers {a.workers}"
         + (f" --out {a.out}`" if a.out else "`")
         + f" (wall time of the last invocation {wall:.0f} s); {len(rows)} of {len(tasks)} "
         "flights (the seeds column counts each cell's).",
         "",
         f"## Decompositions (seeds 0-{a.seeds - 1})",
         "",
-        *table(rows, list(DECOMPOSITIONS), solvers),
-        "",
-        f"## Sensitivity (default decomposition, seeds 0-{a.sensitivity_seeds - 1}; a solver "
-        "a setting does not apply to keeps its default-setting flights)",
-        "",
-        *table(
-            ref and [{**r, "variant": "paper settings"} for r in ref], ["paper settings"], solvers
-        ),
-        *table(sens, list(SENSITIVITY), solvers)[2:],
+        *table(rows, list(decompositions), solvers),
     ]
+    if a.sensitivity_seeds > 0:
+        lines += [
+            "",
+            f"## Sensitivity (default decomposition, seeds 0-{a.sensitivity_seeds - 1}; a solver "
+            "a setting does not apply to keeps its default-setting flights)",
+            "",
+            *table(
+                ref and [{**r, "variant": "paper settings"} for r in ref],
+                ["paper settings"],
+                solvers,
+            ),
+            *table(sens, list(SENSITIVITY), solvers)[2:],
+        ]
     print("\n".join(lines))
     if a.out:
         out = Path(a.out)

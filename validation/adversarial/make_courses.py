@@ -32,6 +32,25 @@ outside the generator's ranges; flown once as they are, nothing tuned on them):
   front of it at 3 m/s.
 - ``forest_turn_12``: 12 UAVs in a 3 x 4 grid turning 60 deg left through unlimited trees.
 
+Third round (structures and traffic the families do not combine; flown once as they are):
+
+- ``canyon_skew``: a 16 m corridor between two 40 m walls under a 35 m ceiling, its axis
+  8 deg off the straight track, so that the reference leaves through a wall; the column
+  must follow the corridor instead.
+- ``u_trap``: a 25 m U-shaped building open toward the swarm, the track straight into its
+  back wall (a concave trap; climb out under a 45 m ceiling or go round).
+- ``four_movers``: four spheres reach the track within 8 s: from the west low, from the
+  east high, head-on while sinking, and straight down from above.
+- ``forest_mover_12``: 12 UAVs in a 3 x 4 grid through trees while an 8 m sphere drifts
+  across among them.
+- ``gates_off_track``: three 100 m thin walls 50 m apart under a ceiling below their tops,
+  windows 15 m left, right and left of the straight track (no opening on the reference).
+- ``slalom_gates``: the leader slaloms through three 12 m windows in thin walls 47 m apart;
+  consecutive windows overlap by 3.3 m, less than a UAV with its protection radius needs.
+- ``slow_mover_ahead``: a 30 m cylinder moving along the track at 3 m/s ahead of the
+  swarm, under a 25 m ceiling (it must be overtaken at its side).
+- ``diagonal_window``: a window on the track in a wall yawed 40 deg across it.
+
 Every course starts with every UAV clear of every obstacle's protection zone and is passable
 with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
 """
@@ -460,8 +479,11 @@ def third_round() -> dict[str, dict[str, Any]]:
         "hexagon; a 25 m U-shaped building open toward the swarm, the track into its back wall",
         45.0,
         HEXAGON,
-        [box("back", 0.0, 200.0, 30.0, 1.5, 25.0), box("west arm", -28.5, 180.0, 1.5, 20.0, 25.0),
-         box("east arm", 28.5, 180.0, 1.5, 20.0, 25.0)],  # fmt: skip
+        [
+            box("back", 0.0, 200.0, 30.0, 1.5, 25.0),
+            box("west arm", -28.5, 180.0, 1.5, 20.0, 25.0),
+            box("east arm", 28.5, 180.0, 1.5, 20.0, 25.0),
+        ],  # fmt: skip
         seed=42,
         workspace={"z_max_m": 45.0},
     )
@@ -472,10 +494,12 @@ def third_round() -> dict[str, dict[str, Any]]:
         "from above",
         40.0,
         HEXAGON,
-        [sphere("west low", (-90.0, 150.0, 10.0), 7.0, (5.0, 0.0, 0.0)),
-         sphere("east high", (80.0, 190.0, 20.0), 6.0, (-4.0, 0.0, 0.0)),
-         sphere("head-on", (-3.0, 330.0, 24.0), 9.0, (0.0, -6.0, -0.4)),
-         sphere("from above", (6.0, 200.0, 60.0), 8.0, (0.0, 0.0, -2.0))],  # fmt: skip
+        [
+            sphere("west low", (-90.0, 150.0, 10.0), 7.0, (5.0, 0.0, 0.0)),
+            sphere("east high", (80.0, 190.0, 20.0), 6.0, (-4.0, 0.0, 0.0)),
+            sphere("head-on", (-3.0, 330.0, 24.0), 9.0, (0.0, -6.0, -0.4)),
+            sphere("from above", (6.0, 200.0, 60.0), 8.0, (0.0, 0.0, -2.0)),
+        ],  # fmt: skip
         seed=43,
     )
     trees = [
@@ -524,8 +548,14 @@ def third_round() -> dict[str, dict[str, Any]]:
         HEXAGON,
         slalom,
         seed=48,
-        segments=[(0.0, 9.0, 0.0), (9.0, 12.0, -7.0), (12.0, 18.0, 7.0), (18.0, 24.0, -7.0),
-                  (24.0, 27.0, 7.0), (27.0, 45.0, 0.0)],  # fmt: skip
+        segments=[
+            (0.0, 9.0, 0.0),
+            (9.0, 12.0, -7.0),
+            (12.0, 18.0, 7.0),
+            (18.0, 24.0, -7.0),
+            (24.0, 27.0, 7.0),
+            (27.0, 45.0, 0.0),
+        ],  # fmt: skip
         phases=column_phases(5.0, 36.0, 45.0),
         workspace={"z_max_m": 28.0},
     )
@@ -535,8 +565,17 @@ def third_round() -> dict[str, dict[str, Any]]:
         "the swarm, under a 25 m ceiling: it must be passed at its side",
         40.0,
         HEXAGON,
-        [{"kind": "cylinder", "name": "slow", "x_m": 1.0, "y_m": 60.0, "radius_m": 8.0,
-          "height_m": 30.0, "velocity_mps": [0.0, 3.0, 0.0]}],  # fmt: skip
+        [
+            {
+                "kind": "cylinder",
+                "name": "slow",
+                "x_m": 1.0,
+                "y_m": 60.0,
+                "radius_m": 8.0,
+                "height_m": 30.0,
+                "velocity_mps": [0.0, 3.0, 0.0],
+            }
+        ],  # fmt: skip
         seed=46,
         workspace={"z_max_m": 25.0},
     )
