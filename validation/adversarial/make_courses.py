@@ -50,6 +50,15 @@ Third round (structures and traffic the families do not combine; flown once as t
 - ``slow_mover_ahead``: a 30 m cylinder moving along the track at 3 m/s ahead of the
   swarm, under a 25 m ceiling (it must be overtaken at its side).
 - ``diagonal_window``: a window on the track in a wall yawed 40 deg across it.
+- ``tunnel``: a 60 m tunnel (18 m wide, 22 m high; two side blocks and a floating roof)
+  behind the only opening of a 160 m wall, under a ceiling below the wall's top.
+- ``bridge``: a bridge deck (a floating box from 17.5 to 30 m) across the track on two
+  piers, the crown of the hexagon at 16.5 m, under a 34 m ceiling (under or over).
+- ``mover_in_window``: a 5 m sphere comes head-on through the only window of a 160 m wall
+  while the column approaches it (the passage is blocked while it passes; the UAVs cannot
+  stop, v_min = 5 m/s).
+- ``pincer``: two unlimited 10 m storm cells close in on the track from both sides at
+  4 m/s and pass through each other.
 
 Every course starts with every UAV clear of every obstacle's protection zone and is passable
 with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
@@ -598,6 +607,80 @@ def third_round() -> dict[str, dict[str, Any]]:
         seed=47,
         phases=column_phases(8.0, 30.0, 40.0),
         workspace={"z_max_m": 30.0},
+    )
+    out.update(confined())
+    return out
+
+
+def slab(name: str, x: float, y: float, hx: float, hy: float, z0: float, z1: float):
+    """An axis-aligned box from ``z0`` to ``z1`` (m; a floating one when ``z0 > 0``)."""
+    return {**box(name, x, y, hx, hy, z1), "z_min_m": z0}
+
+
+def confined() -> dict[str, dict[str, Any]]:
+    """The third round's confined spaces and blocked passages (see the module docstring)."""
+    out = {}
+    front = {
+        "kind": "wall", "name": "front", "x0_m": -80.0, "y0_m": 150.0, "x1_m": 80.0,
+        "y1_m": 150.0, "thickness_m": 1.0, "z_min_m": 0.0, "z_max_m": 40.0,
+        "openings": [{"start_m": 71.0, "end_m": 89.0, "z_min_m": 0.5, "z_max_m": 22.0}],
+    }  # fmt: skip
+    out["tunnel"] = course(
+        "tunnel",
+        "hexagon -> column -> hexagon; a 60 m tunnel 18 m wide and 22 m high through a 160 m "
+        "wall, under a ceiling",
+        45.0,
+        HEXAGON,
+        [
+            front,
+            slab("west side", -14.0, 180.5, 5.0, 30.0, 0.0, 40.0),
+            slab("east side", 14.0, 180.5, 5.0, 30.0, 0.0, 40.0),
+            slab("roof", 0.0, 180.5, 9.0, 30.0, 22.0, 40.0),
+        ],  # fmt: skip
+        seed=51,
+        phases=column_phases(6.0, 34.0, 45.0),
+        workspace={"z_max_m": 38.0},
+    )
+    out["bridge"] = course(
+        "bridge",
+        "hexagon; a bridge deck (a floating box 17.5-30 m) across the track with two piers, "
+        "under a 34 m ceiling",
+        40.0,
+        HEXAGON,
+        [
+            slab("bridge", 0.0, 160.0, 80.0, 6.0, 17.5, 30.0),
+            tree("pier west", -25.0, 160.0, 3.0, 17.5),
+            tree("pier east", 25.0, 160.0, 3.0, 17.5),
+        ],
+        seed=52,
+        workspace={"z_max_m": 34.0},
+    )
+    out["mover_in_window"] = course(
+        "mover-in-window",
+        "hexagon -> column -> hexagon; a 5 m sphere comes head-on through the only window of a "
+        "160 m wall",
+        45.0,
+        HEXAGON,
+        [
+            window_wall("wall", 180.0, -80.0, 80.0, 1.0, 40.0, (73.0, 87.0, 8.0, 22.0)),
+            sphere("through the window", (0.0, 262.0, 15.0), 5.0, (0.0, -5.0, 0.0)),
+        ],  # fmt: skip
+        seed=53,
+        phases=column_phases(6.0, 36.0, 45.0),
+        workspace={"z_max_m": 40.0},
+    )
+    cell = {"kind": "cylinder", "radius_m": 10.0, "height_m": INF, "y_m": 150.0}
+    out["pincer"] = course(
+        "pincer",
+        "hexagon; two unlimited 10 m cells close in on the track from both sides and pass "
+        "through each other",
+        40.0,
+        HEXAGON,
+        [
+            {**cell, "name": "west", "x_m": -60.0, "velocity_mps": [4.0, 0.0, 0.0]},
+            {**cell, "name": "east", "x_m": 60.0, "velocity_mps": [-4.0, 0.0, 0.0]},
+        ],  # fmt: skip
+        seed=54,
     )
     return out
 
