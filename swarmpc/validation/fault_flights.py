@@ -28,7 +28,6 @@ from swarmpc.framework.analysis.results import atomic_write
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.mission.faults import FaultSettings
-from swarmpc.validation.executors import SerialExecutor
 from swarmpc.validation.journal import Journal, run_tasks
 from swarmpc.validation.report import csv_text, md_table
 
@@ -129,8 +128,7 @@ def fault_sweep(
         if not s >= 0:
             raise ConfigurationError(f"must be >= 0, got {s}", "noises")
     tasks = [((s, p, d), (scenario, p, d, s, seed)) for p, d, s in cells]
-    ex = executor if executor is not None else SerialExecutor()
-    rows = run_tasks(tasks, fault_task, ex, journal=journal, on_done=on_done)
+    rows = run_tasks(tasks, fault_task, executor, journal=journal, on_done=on_done)
     return [rows[(s, p, d)] for p, d, s in cells]
 
 

@@ -19,6 +19,7 @@ from typing import Any
 
 from swarmpc.framework.analysis.results import json_ready
 from swarmpc.framework.core.errors import ConfigurationError
+from swarmpc.validation.executors import SerialExecutor
 
 
 class Journal:
@@ -137,13 +138,13 @@ class Journal:
 def run_tasks(
     tasks: Sequence[tuple[Hashable, tuple[Any, ...]]],
     fn: Callable[..., dict[str, Any]],
-    executor: Executor,
+    executor: Executor | None = None,
     *,
     journal: Journal | None = None,
     on_done: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[Hashable, dict[str, Any]]:
-    """Run ``fn(*args)`` for every ``(key, args)`` of ``tasks`` on ``executor``; returns the
-    rows by key.
+    """Run ``fn(*args)`` for every ``(key, args)`` of ``tasks`` on ``executor`` (None: one
+    after the other in this process); returns the rows by key.
 
     A key already in ``journal`` is not run again (its row is read back); every new row is
     added to the journal as it lands and passed to ``on_done`` (in completion order: the
@@ -152,6 +153,7 @@ def run_tasks(
     as it ends. A task that raises (an error of the campaign, not a result) raises here,
     after the rows before it were journalled.
     """
+    ex = executor if executor is not None else SerialExecutor()
     rows: dict[Hashable, dict[str, Any]] = {}
     pending: dict[Future, Hashable] = {}
 
@@ -165,7 +167,7 @@ def run_tasks(
         if journal is not None and key in journal:
             rows[key] = journal.get(key)  # type: ignore[assignment]
             continue
-        pending[executor.submit(fn, *args)] = key
+        pending[ex.submit(fn, *args)] = key
         for fut in [f for f in pending if f.done()]:
             land(fut)
     for fut in as_completed(list(pending)):

@@ -38,7 +38,6 @@ from swarmpc.framework.core.schema import check_count
 from swarmpc.framework.io.courses import MAX_COURSE_UAVS, CourseParams, course_table
 from swarmpc.framework.io.generator import MAX_OBSTACLES, GeneratorParams, generate_scenario
 from swarmpc.framework.io.scenario import load_scenario, scenario_from_table
-from swarmpc.validation.executors import SerialExecutor
 from swarmpc.validation.journal import Journal, run_tasks
 
 #: families of the safety sweep: the course families and the generator's obstacle fields
@@ -481,12 +480,11 @@ def safety_sweep(
     not flown again, and each new row is added to it as it lands (a sweep can be stopped and
     resumed, :class:`~swarmpc.validation.journal.Journal`).
     """
-    ex = executor if executor is not None else SerialExecutor()
     order = [(c, int(s), name) for c in cases for s in seeds[c.name] for name in solvers]
     rank = {c.name: {int(s): i for i, s in enumerate(seeds[c.name])} for c in cases}
     todo = sorted(order, key=lambda t: rank[t[0].name][t[1]])  # stable: seed-major
     tasks = [((c.name, s, n), (c, s, n, str(out))) for c, s, n in todo]
-    rows = run_tasks(tasks, safety_task, ex, journal=journal, on_done=on_done)
+    rows = run_tasks(tasks, safety_task, executor, journal=journal, on_done=on_done)
     return [rows[(c.name, s, name)] for c, s, name in order]
 
 

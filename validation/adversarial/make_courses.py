@@ -171,6 +171,18 @@ def window_wall(
     }  # fmt: skip
 
 
+def gate_walls(
+    ys: list[float], starts: list[float], width: float, z: tuple[float, float]
+) -> list[dict[str, Any]]:
+    """Thin gates ``gate 1, 2, ...``: 0.6 m walls 30 m high across the track from x = -50 to
+    50 m at each of ``ys``, each with one window ``width`` wide from ``starts[i]`` (m along
+    the wall from its west end) over the altitudes ``z``."""
+    return [
+        window_wall(f"gate {i + 1}", y, -50.0, 50.0, 0.6, 30.0, (a, a + width, *z))
+        for i, (y, a) in enumerate(zip(ys, starts, strict=True))
+    ]
+
+
 def column_phases(t0: float, t1: float, duration: float) -> list:
     """Hexagon, a column from ``t0`` to ``t1`` (s), then the hexagon to ``duration``."""
     return [(0.0, t0, "hexagon", HEXAGON), (t0, t1, "column", COLUMN),
@@ -525,11 +537,7 @@ def third_round() -> dict[str, dict[str, Any]]:
         trees,
         seed=44,
     )
-    gates = [
-        window_wall("gate 1", 120.0, -50.0, 50.0, 0.6, 30.0, (28.0, 42.0, 8.0, 22.0)),
-        window_wall("gate 2", 170.0, -50.0, 50.0, 0.6, 30.0, (58.0, 72.0, 8.0, 22.0)),
-        window_wall("gate 3", 220.0, -50.0, 50.0, 0.6, 30.0, (28.0, 42.0, 8.0, 22.0)),
-    ]
+    gates = gate_walls([120.0, 170.0, 220.0], [28.0, 58.0, 28.0], 14.0, (8.0, 22.0))
     out["gates_off_track"] = course(
         "gates-off-track",
         "hexagon -> column -> hexagon; three 100 m thin walls 50 m apart under a ceiling, "
@@ -544,11 +552,7 @@ def third_round() -> dict[str, dict[str, Any]]:
     # the leader slaloms (7 deg/s, heading within +-21 deg) through three 12 m windows
     # centred on its track: at t = 15, 21, 27 s it is at x = -8.7, 0.0, -8.7 m; the windows
     # overlap by 3.3 m, less than a UAV with its protection radius needs
-    slalom = [
-        window_wall("gate 1", 118.9, -50.0, 50.0, 0.6, 30.0, (35.3, 47.3, 9.0, 21.0)),
-        window_wall("gate 2", 165.9, -50.0, 50.0, 0.6, 30.0, (44.0, 56.0, 9.0, 21.0)),
-        window_wall("gate 3", 212.8, -50.0, 50.0, 0.6, 30.0, (35.3, 47.3, 9.0, 21.0)),
-    ]
+    slalom = gate_walls([118.9, 165.9, 212.8], [35.3, 44.0, 35.3], 12.0, (9.0, 21.0))
     out["slalom_gates"] = course(
         "slalom-gates",
         "hexagon -> column -> hexagon; the leader slaloms through three 12 m windows in thin "
