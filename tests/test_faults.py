@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace as dataclasses_replace
 
 import numpy as np
 import pytest
@@ -380,3 +381,24 @@ def test_closing_pair_is_the_closest_approach_of_the_continuations():
     assert closing_pair(p_i, v_i, p_j, v_j, 1.0) == pytest.approx(d[10000])
     assert closing_pair(p_i, v_i, p_i + 7.5, v_i, 5.0) == pytest.approx(7.5 * math.sqrt(3.0))
     assert closing_pair(p_i, -v_i, p_j, v_j, 5.0) == pytest.approx(np.linalg.norm(p_i - p_j))
+
+
+def test_fault_rows_count_protection_zone_growth_on_the_true_states(tmp_path):
+    """The fault sweep's zone column is the rule of ``swarmpc verify`` (an intrusion may not
+    grow beyond the start's) counted on the true states, and the report prints it."""
+    from swarmpc.validation.fault_flights import fault_task, write_fault_report
+
+    sc = load_scenario(None, ["scenario.duration_s=3"])
+    row = fault_task(sc, 0.0, 0, 0.1, 0)
+    faults = dataclasses_replace(sc.faults, position_noise_m=0.1)
+    run = simulate(dataclasses_replace(sc, faults=faults))
+    pos, _ = sc.model.kinematics(run.states[: run.steps_done + 1])
+    rp = sc.mpc.protection_radius
+    grown = 0
+    for o in sc.obstacles:
+        sd = o.signed_distance_at(pos, run.times[: run.steps_done + 1, None])  # (K + 1, n)
+        grown += int(np.sum(np.minimum(rp, sd[:1]) - sd[1:] > 1e-6))
+    assert row["zone_growth_samples"] == grown
+    md = write_fault_report([row], tmp_path, "test", rp).read_text()
+    assert "zone growth (samples)" in md
+    assert f"{1 if grown else 0} of 1 cells have samples deeper in a protection zone" in md

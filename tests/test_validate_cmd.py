@@ -366,6 +366,8 @@ def test_fault_sweep_writes_a_table_and_a_figure(tmp_path, capsys):
         assert float(r["min_separation_along_steps_m"]) <= float(r["min_separation_m"]) + 1e-9
         assert int(r["separation_violations_along_steps"]) >= 0
     assert "min separation at the samples / along steps (m)" in md
+    # protection zones counted on the true states (no noise: the start's intrusion holds)
+    assert "zone growth (samples)" in md and {r["zone_growth_samples"] for r in rows} == {"0"}
 
 
 def test_fault_sweep_journals_each_cell_and_resumes_only_the_missing_ones(
@@ -379,6 +381,7 @@ def test_fault_sweep_journals_each_cell_and_resumes_only_the_missing_ones(
     err = capsys.readouterr().err
     # one progress line per cell as it lands, and one journal line per cell (plus the header)
     assert "1/2 noise 0 loss" in err and "2/2 noise 0 loss" in err
+    assert "zone growth 0, Table 5 violations 0" in err
     lines = (out / "faults.jsonl").read_text().splitlines()
     assert len(lines) == 3 and "journal" in json.loads(lines[0])
     first = list(csv.DictReader((out / "faults.csv").open()))

@@ -158,7 +158,8 @@ def _cell_line(r: dict[str, Any]) -> str:
     return (
         f"noise {r['position_noise_m']:g} loss {r['packet_loss']:.1f} delay "
         f"{r['delay_steps']}: min separation {r['min_separation_m']:.2f} m (along steps "
-        f"{r['min_separation_along_steps_m']:.2f} m), collisions {r['collisions']}, Table 5 "
+        f"{r['min_separation_along_steps_m']:.2f} m), collisions {r['collisions']}, zone "
+        f"growth {r.get('zone_growth_samples', 'not counted')}, Table 5 "
         f"violations {r['table5_violations']}, formation error "
         f"{r['formation_error_mean_m']:.2f} m"
     )

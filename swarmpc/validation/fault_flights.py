@@ -6,8 +6,9 @@ Fault sweep (``swarmpc validate --faults``)
     the other ``[faults]`` keys, e.g. the margins, are the scenario's;
     :mod:`swarmpc.framework.mission.faults`), one run per cell: min separation and
     separation violations (pairs closer than 2 R^p) at the samples and along the steps,
-    collisions (steps whose segment enters an obstacle), Table 5 violations, all on the
-    true states, the formation error (mean and final, horizontal)
+    collisions (steps whose segment enters an obstacle), protection-zone growth (samples
+    deeper in a zone than at the start, the rule of ``swarmpc verify``), Table 5
+    violations, all on the true states, the formation error (mean and final, horizontal)
     and the steps without a plan that holds every hard row, against loss rate, delay and
     noise, with a figure.
 
@@ -44,6 +45,7 @@ FAULT_COLUMNS = (
     "separation_violations_along_steps",
     "collisions",
     "min_clearance_m",
+    "zone_growth_samples",
     "table5_violations",
     "formation_error_mean_m",
     "formation_error_final_m",
@@ -63,6 +65,7 @@ def _metrics(run: Any) -> dict[str, Any]:
         "separation_violations_along_steps": f.separation_violations_along_steps,
         "collisions": f.collisions,
         "min_clearance_m": f.min_clearance_m,
+        "zone_growth_samples": f.intrusion_growth_after_start,
         "table5_violations": f.table5_violations["total"],
         "formation_error_mean_m": m.formation_error_xy_mean_m,
         "formation_error_final_m": m.formation_error_xy_final_m,
@@ -241,6 +244,9 @@ def write_fault_report(
         and r["collisions"] == 0
         and r["table5_violations"] == 0
     ]
+    grown = [r for r in rows if r.get("zone_growth_samples", 0)]
+    counted = sum(1 for r in rows if "zone_growth_samples" in r)
+    zones = f"{len(grown)} of {counted} cells" if counted else "zone growth not counted: no cells"
     noises = sorted({float(r["position_noise_m"]) for r in rows})
     body = [
         "# Communication-fault sweep",
@@ -251,7 +257,9 @@ def write_fault_report(
         "at the samples and along each step (closed form). Separation, clearance (collisions: "
         "steps whose segment enters an obstacle) and Table 5 are measured on the true states. "
         f"{len(ok)} of {len(rows)} cells keep separation >= 2 R^p at the samples and along "
-        "the steps with 0 collisions and 0 Table 5 violations.",
+        "the steps with 0 collisions and 0 Table 5 violations; "
+        f"{zones} have samples deeper in a protection zone than at the start (zone growth, "
+        "the rule of `swarmpc verify`).",
         "",
         md_table(
             [
@@ -262,6 +270,7 @@ def write_fault_report(
                 "separation violations (samples / steps)",
                 "collisions",
                 "min clearance (m)",
+                "zone growth (samples)",
                 "Table 5 violations",
                 "formation error mean / final (m)",
                 "steps without a feasible plan",
@@ -276,6 +285,7 @@ def write_fault_report(
                     f"{r['separation_violations']} / {r['separation_violations_along_steps']}",
                     r["collisions"],
                     f"{r['min_clearance_m']:.2f}",
+                    r.get("zone_growth_samples", "not counted"),
                     r["table5_violations"],
                     f"{r['formation_error_mean_m']:.2f} / {r['formation_error_final_m']:.2f}",
                     r.get("infeasible_steps", ""),

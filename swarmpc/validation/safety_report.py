@@ -216,7 +216,8 @@ def write_safety_report(
     if courses:
         body += ["Course files:", ""]
         body += [
-            f"- `{name}`: `{c['path']}` ({c['n_uav']} UAVs, {c['duration_s']:g} s, seed "
+            f"- `{name}`: `{c['path']}` ({c['n_uav']} UAV{'' if c['n_uav'] == 1 else 's'}, "
+            f"{c['duration_s']:g} s, seed "
             f"{c['seed']})"
             for name, c in courses.items()
         ]

@@ -60,6 +60,26 @@ Third round (structures and traffic the families do not combine; flown once as t
 - ``pincer``: two unlimited 10 m storm cells close in on the track from both sides at
   4 m/s and pass through each other.
 
+Fourth round (kinds and sizes the first three do not have; flown once as they are):
+
+- ``elevator``: a 10 m sphere rising through the flight level on the track at 3 m/s.
+- ``hemisphere_field``: six hemispheres (radius 9-18 m) on and beside the track, flight
+  level 12 m (leap or bypass, eqs. 16-18, for domes).
+- ``quarter_step_forest``: trees sampled at 0.25 s (the 9 s safety horizon is 36 steps).
+- ``narrow_slot``: a 2 m thick wall whose window on the track is 7 m x 8 m (1.5 m of slack
+  on each side of a UAV with its protection radius).
+- ``line_abreast_9``: 9 UAVs abreast, 64 m wide, at a 30 m gap between two 40 m buildings
+  (the outer UAVs must leave their slots).
+- ``cut_in``: a 7 m sphere overtakes from behind-left at 13 m/s and cuts across the
+  formation.
+- ``turn_into_wall``: a 90 deg left turn, then a wall across the new track (window on it).
+- ``ceiling_climb`` / ``ground_dive``: the leader climbs until the upper slots are above a
+  30 m ceiling's band / descends until the lower slots are below the ground's.
+- ``cluster_mixed``: a box with a sphere on its roof, a 14 m gap, a cylinder and a
+  hemisphere touching it: one structure of four kinds.
+- ``single_uav``: one UAV through a window while a sphere crosses behind the wall.
+- ``headon_grid_12``: 12 UAVs in a 3 x 4 grid, a 12 m sphere head-on at 8 m/s.
+
 Every course starts with every UAV clear of every obstacle's protection zone and is passable
 with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
 """
@@ -99,12 +119,14 @@ def course(
     segments: list[tuple[float, float, float]] | None = None,
     phases: list[tuple[float, float, str, list[list[float]]]] | None = None,
     workspace: dict[str, float] | None = None,
+    dt: float = 0.5,
 ) -> dict[str, Any]:
     """The TOML table of a course: the leader heading north (+y) from the origin at
     ``speed`` and ``altitude``, the UAVs starting on their first slots, ``segments`` (t0,
-    t1, yaw rate deg/s) of the leader, ``phases`` of the formation (default: ``offsets``
-    throughout), the ground as the workspace floor."""
-    segs = segments or [(0.0, duration, 0.0)]
+    t1, yaw rate deg/s[, climb rate m/s]) of the leader, ``phases`` of the formation
+    (default: ``offsets`` throughout), the ground as the workspace floor, sample period
+    ``dt`` (s)."""
+    segs = [(*g, 0.0)[:4] for g in (segments or [(0.0, duration, 0.0)])]
     uavs = [
         {"name": f"UAV{i + 1}", "x_m": o[0], "y_m": o[1], "z_m": altitude + o[2],
          "v_mps": speed, "psi_deg": 0.0}
@@ -116,14 +138,14 @@ def course(
     ]
     return {
         "scenario": {"name": name, "description": description, "duration_s": duration,
-                     "dt_s": 0.5, "seed": seed},
+                     "dt_s": dt, "seed": seed},
         "leader": {
             "x_m": 0.0, "y_m": 0.0, "z_m": altitude, "v_mps": speed, "psi_deg": 0.0,
             "lambda_mps": 0.0,
             "segments": [
                 {"t_start_s": t0, "t_end_s": t1, "v_mps": speed, "yaw_rate_degps": w,
-                 "climb_rate_mps": 0.0}
-                for t0, t1, w in segs
+                 "climb_rate_mps": c}
+                for t0, t1, w, c in segs
             ],
         },
         "uavs": uavs,
@@ -613,6 +635,7 @@ def third_round() -> dict[str, dict[str, Any]]:
         workspace={"z_max_m": 30.0},
     )
     out.update(confined())
+    out.update(fourth_round())
     return out
 
 
@@ -685,6 +708,195 @@ def confined() -> dict[str, dict[str, Any]]:
             {**cell, "name": "east", "x_m": 60.0, "velocity_mps": [-4.0, 0.0, 0.0]},
         ],  # fmt: skip
         seed=54,
+    )
+    return out
+
+
+def line(n: int, spacing: float) -> list[list[float]]:
+    """``n`` UAVs abreast (across the track), ``spacing`` m apart."""
+    return [[(i - (n - 1) / 2) * spacing, 0.0, 0.0] for i in range(n)]
+
+
+def fourth_round() -> dict[str, dict[str, Any]]:
+    """The fourth round (see the module docstring)."""
+    out = {}
+    # the sphere's centre crosses the flight level (15 m) at t = 19 s, when the hexagon's
+    # centre is at y = 152 m
+    out["elevator"] = course(
+        "elevator",
+        "hexagon; a 10 m sphere rises through the flight level on the track at 3 m/s",
+        35.0,
+        HEXAGON,
+        [sphere("rising", (0.0, 150.0, -42.0), 10.0, (0.0, 0.0, 3.0))],
+        seed=61,
+        workspace={"z_max_m": 40.0},
+    )
+    out["hemisphere_field"] = course(
+        "hemisphere-field",
+        "hexagon at 12 m; six hemispheres of radius 9-18 m on and beside the track",
+        40.0,
+        HEXAGON,
+        [
+            {
+                "kind": "hemisphere",
+                "name": f"dome {i + 1}",
+                "x_m": x,
+                "y_m": y,
+                "z_m": 0.0,
+                "radius_m": r,
+            }
+            for i, (x, y, r) in enumerate(
+                [
+                    (0.0, 90.0, 12.0),
+                    (-22.0, 130.0, 15.0),
+                    (20.0, 150.0, 10.0),
+                    (5.0, 195.0, 18.0),
+                    (-15.0, 240.0, 9.0),
+                    (25.0, 245.0, 14.0),
+                ]
+            )
+        ],  # fmt: skip
+        seed=62,
+        altitude=12.0,
+        workspace={"z_max_m": 40.0},
+    )
+    quarter = [
+        tree("q1", 4.0, 70.0, 2.5, INF), tree("q2", -14.0, 95.0, 3.0, 25.0),
+        tree("q3", 16.0, 115.0, 2.0, INF), tree("q4", -3.0, 140.0, 3.5, INF),
+        tree("q5", 22.0, 165.0, 2.5, 20.0), tree("q6", -20.0, 175.0, 2.0, INF),
+        tree("q7", 6.0, 200.0, 3.0, INF),
+    ]  # fmt: skip
+    out["quarter_step_forest"] = course(
+        "quarter-step-forest",
+        "hexagon through trees sampled at 0.25 s (the safety horizon is a time: 36 steps)",
+        32.0,
+        HEXAGON,
+        quarter,
+        seed=63,
+        dt=0.25,
+    )
+    out["narrow_slot"] = course(
+        "narrow-slot",
+        "hexagon -> column -> hexagon; a 2 m thick wall whose window on the track is 7 m wide "
+        "and 8 m high (1.5 m of slack on each side of a UAV with its protection radius)",
+        40.0,
+        HEXAGON,
+        [window_wall("thick wall", 170.0, -50.0, 50.0, 2.0, 35.0, (46.5, 53.5, 11.0, 19.0))],
+        seed=64,
+        phases=column_phases(6.0, 30.0, 40.0),
+    )
+    out["line_abreast_9"] = course(
+        "line-abreast-9",
+        "9 UAVs abreast, 8 m apart (64 m wide), at a 30 m gap between two 40 m buildings",
+        40.0,
+        line(9, 8.0),
+        [
+            box("west block", -35.0, 150.0, 20.0, 10.0, 40.0),
+            box("east block", 35.0, 150.0, 20.0, 10.0, 40.0),
+        ],  # fmt: skip
+        seed=65,
+    )
+    # relative to the leader the sphere closes from 60 m behind at 5 m/s while drifting
+    # from 25 m left to the right at 2 m/s: it crosses the track among the hexagon
+    out["cut_in"] = course(
+        "cut-in",
+        "hexagon; a 7 m sphere overtakes from behind-left at 13 m/s and cuts across the formation",
+        30.0,
+        HEXAGON,
+        [sphere("cutter", (-25.0, -60.0, 15.0), 7.0, (2.0, 13.0, 0.0))],
+        seed=66,
+    )
+    # a 90 deg left turn (radius 76.4 m) from t = 8 s to 23 s; the track then heads west
+    # along y = 140.4 m into a wall across it at x = -130 m with its window on the track
+    turn_wall = {
+        "kind": "wall", "name": "wall after the turn", "x0_m": -130.0, "y0_m": 90.0,
+        "x1_m": -130.0, "y1_m": 190.0, "thickness_m": 1.0, "z_min_m": 0.0, "z_max_m": 35.0,
+        "openings": [{"start_m": 43.4, "end_m": 57.4, "z_min_m": 8.0, "z_max_m": 22.0}],
+    }  # fmt: skip
+    out["turn_into_wall"] = course(
+        "turn-into-wall",
+        "hexagon -> column -> hexagon; a 90 deg left turn, then a wall across the new track "
+        "with its window on the track",
+        42.0,
+        HEXAGON,
+        [turn_wall, tree("inside the bend", -50.0, 100.0, 3.0, INF)],
+        seed=67,
+        segments=[(0.0, 8.0, 0.0), (8.0, 23.0, -6.0), (23.0, 42.0, 0.0)],
+        phases=column_phases(18.0, 38.0, 42.0),
+    )
+    out["ceiling_climb"] = course(
+        "ceiling-climb",
+        "hexagon; the leader climbs from 12 to 32 m under a 30 m ceiling (the upper slots end "
+        "above the band the UAVs may use), among trees",
+        35.0,
+        HEXAGON,
+        [
+            tree("c1", -10.0, 110.0, 2.5, INF),
+            tree("c2", 12.0, 160.0, 3.0, INF),
+            tree("c3", 0.0, 210.0, 2.0, INF),
+        ],  # fmt: skip
+        seed=68,
+        altitude=12.0,
+        segments=[(0.0, 5.0, 0.0), (5.0, 15.0, 0.0, 2.0), (15.0, 35.0, 0.0)],
+        workspace={"z_max_m": 30.0},
+    )
+    out["ground_dive"] = course(
+        "ground-dive",
+        "hexagon; the leader descends from 15 m to the ground (its lower slots end below it) "
+        "through trees and over a low box",
+        35.0,
+        HEXAGON,
+        [
+            tree("g1", 8.0, 100.0, 2.5, INF),
+            tree("g2", -12.0, 150.0, 3.0, INF),
+            box("low block", 2.0, 200.0, 10.0, 6.0, 4.0),
+        ],  # fmt: skip
+        seed=69,
+        segments=[(0.0, 5.0, 0.0), (5.0, 15.0, 0.0, -1.5), (15.0, 35.0, 0.0)],
+    )
+    # one structure across the track: a box with a sphere on its roof, a 14 m gap, a
+    # cylinder and a hemisphere touching it; the gap is 1 m west of the track
+    out["cluster_mixed"] = course(
+        "cluster-mixed",
+        "hexagon -> column -> hexagon; a box with a sphere on its roof, a 14 m gap, a "
+        "cylinder and a hemisphere touching it, under a 40 m ceiling",
+        40.0,
+        HEXAGON,
+        [
+            box("block", -20.0, 160.0, 12.0, 8.0, 30.0),
+            sphere("on the roof", (-20.0, 160.0, 36.0), 8.0),
+            tree("tower", 14.0, 160.0, 8.0, 35.0),
+            {
+                "kind": "hemisphere",
+                "name": "mound",
+                "x_m": 36.0,
+                "y_m": 160.0,
+                "z_m": 0.0,
+                "radius_m": 14.0,
+            },
+        ],  # fmt: skip
+        seed=70,
+        phases=column_phases(6.0, 32.0, 40.0),
+        workspace={"z_max_m": 40.0},
+    )
+    out["single_uav"] = course(
+        "single-uav",
+        "one UAV through a thin wall's window while a 6 m sphere crosses behind the wall",
+        35.0,
+        [[0.0, 0.0, 0.0]],
+        [
+            window_wall("wall", 150.0, -40.0, 40.0, 0.5, 30.0, (34.0, 46.0, 9.0, 21.0)),
+            sphere("crosser", (-60.0, 175.0, 15.0), 6.0, (3.0, 0.0, 0.0)),
+        ],
+        seed=71,
+    )
+    out["headon_grid_12"] = course(
+        "headon-grid-12",
+        "12 UAVs in a 3 x 4 grid; a 12 m sphere head-on at 8 m/s, 4 m off the track",
+        30.0,
+        grid(3, 4, 10.0),
+        [sphere("oncoming", (4.0, 330.0, 15.0), 12.0, (0.0, -8.0, 0.0))],
+        seed=72,
     )
     return out
 

@@ -497,6 +497,31 @@ def _parse_workspace(
     return ws
 
 
+#: how far (m) a UAV's start may lie inside an obstacle (rounding of a start on a face)
+START_INSIDE_TOL_M = 1e-6
+
+
+def _check_starts_outside(
+    obstacles: Sequence[Any], model: Any, names: Sequence[str], states: np.ndarray
+) -> None:
+    """Every UAV starts outside every obstacle (at t = 0): a start on a face, as the paper's
+    UAV1 and UAV6 on jungle area 1's top (Table 2, Table 6), is allowed; a start inside is
+    a collision before the first control, which no controller can undo."""
+    pos = states[:, list(model.position_indices)]
+    for j, o in enumerate(obstacles):
+        sd_at = getattr(o, "signed_distance_at", None)
+        if sd_at is None:  # a plugin without the geometry helpers: nothing to check
+            continue
+        sd = np.asarray(sd_at(pos, 0.0), dtype=float).reshape(-1)
+        i = int(np.argmin(sd))
+        if sd[i] < -START_INSIDE_TOL_M:
+            raise ConfigurationError(
+                f"{names[i]} starts {-sd[i]:.3g} m inside obstacle '{o.name}' (obstacles[{j}]); "
+                "every UAV must start outside every obstacle (signed distance >= 0)",
+                f"uavs[{i}]",
+            )
+
+
 def read_sections(raw: Mapping[str, Any]) -> dict[str, Any]:
     """Every section of the TOML document ``raw`` validated, as the keyword arguments of
     :class:`~swarmpc.framework.io.scenario.Scenario` (all but ``source``).
@@ -521,6 +546,7 @@ def read_sections(raw: Mapping[str, Any]) -> dict[str, Any]:
     sec = table_at(raw, "faults", "", required=False)
     faults = FaultSettings.from_config(sec) if sec is not None else FaultSettings()
     workspace = _parse_workspace(raw, model, uav_names, states)
+    _check_starts_outside(obstacles, model, uav_names, states)
     return {
         "name": name,
         "description": description,

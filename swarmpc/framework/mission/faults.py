@@ -26,10 +26,11 @@ The paper assumes perfect links. Scenario section ``[faults]``:
     keeps from a plan: ``"reachable"`` (default, the whole bound), ``"none"`` (nothing) or a
     number >= 0 (a scale on the bound).
 ``stale_margin_cap_m``
-    Upper limit (m) of the stale-plan part of the margin (default 12 m; ``inf``: no limit).
-    From three samples of age on the bound exceeds the formation's spacing; the cap keeps
-    the receivers able to find plans that also keep their obstacle clearance (see
-    "Margins" below).
+    Upper limit (m) of the stale-plan part of the margin (default 16 m: above the
+    reachable deviation of a plan 4 samples old at the paper's values, 15.6 m, the largest
+    delay of the fault grid; ``inf``: no limit). From three samples of age on the
+    bound exceeds the formation's spacing; a cap trades the bound on older plans for the
+    formation (see "Margins" below).
 ``margin_growth``
     ``"free"`` (default): the margin as computed. ``"held"``: a plan's margin never exceeds
     what the receiver already holds from it at its next sample (k + 1, fixed by the state
@@ -90,8 +91,14 @@ samples inside an obstacle, up to 4.5 m deep), a cap of 6 m let the separation f
 3.1-3.4 m with a loss of 0.5, and 9 m kept both at losses 0 and 0.5. At the 18-step safety
 horizon (9 s) the 9 m cap left one cell of the grid 0.22 m short along a step (noise 0.1 m,
 no loss, delay 4: 3.78 m at t = 5.7 s, UAV2-UAV3, the change to the hexagon;
-docs/faults/cap9_h18); 12 m keeps all 18 cells, and the 12 cells of each of two generated
-courses, at >= 2 R^p with no collision (docs/faults/faults.md, docs/faults/courses).
+docs/faults/cap9_h18); 12 m kept those 18 cells but left one cell of the whole 90-cell grid
+(noise 0.1 m, loss 0.3, delay 4) at 3.70 m, a pair holding plans 4 and more samples old
+(docs/faults/grid90_cap12). Since the safety layer and the hard rows along every step the
+uncapped bound no longer trades clearance for separation: on the 12 cells of delay 3-4,
+loss 0.3-0.5 and every noise, ``inf`` and 16 m both keep >= 2 R^p with 0 collisions, but
+``inf`` lets the formation fall apart (mean formation error 5.5-19.4 m, final up to 53 m)
+where 16 m keeps it at 5.8-12.8 m (final 5.3-19.9 m; docs/faults/cap_study). The default
+is 16 m: above the reachable part of the bound up to the grid's largest delay.
 
 With position noise (per-axis bound E), three measurement errors separate the planned from
 the true separation: the receiver's own position (its plan is off by it: x, y move with v
@@ -146,7 +153,7 @@ class FaultSettings:
     noise_bound_sigmas: float = 4.0
     max_plan_age_steps: int = 20
     stale_margin: str | float = "reachable"
-    stale_margin_cap_m: float = 12.0
+    stale_margin_cap_m: float = 16.0
     margin_growth: str = "free"
     priority_hold_m: float = 20.0
     mutual_margin: str = "closing"
