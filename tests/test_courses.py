@@ -507,7 +507,7 @@ def test_adversarial_courses_are_what_their_script_writes_and_start_clear(tmp_pa
     from swarmpc.framework.io.scenario import load_scenario
 
     written = _written_by_script(ADVERSARIAL_DIR, tmp_path)
-    assert len(written) == len(list(ADVERSARIAL_DIR.glob("*.toml"))) >= 38
+    assert len(written) == len(list(ADVERSARIAL_DIR.glob("*.toml"))) >= 50
     for fresh in written:
         shipped = ADVERSARIAL_DIR / fresh.name
         assert fresh.read_text() == shipped.read_text(), fresh.name

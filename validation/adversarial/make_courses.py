@@ -80,6 +80,29 @@ Fourth round (kinds and sizes the first three do not have; flown once as they ar
 - ``single_uav``: one UAV through a window while a sphere crosses behind the wall.
 - ``headon_grid_12``: 12 UAVs in a 3 x 4 grid, a 12 m sphere head-on at 8 m/s.
 
+Fifth round (moving boxes, narrow altitude bands, larger swarms, rate-limit turns; flown once
+as they are):
+
+- ``sliding_door``: a door (a floating box) slides off the only window of a wall at 1.5 m/s,
+  clearing it 5 s before the column's head arrives.
+- ``crossing_box``: a floating box yawed 30 deg (30 m x 10 m x 10 m) crosses the track at
+  the flight level at 4 m/s.
+- ``zigzag_trees``: the leader zig-zags at +-10 deg/s (the yaw-rate limit) every 4 s
+  through unlimited trees.
+- ``low_band``: the hexagon at 5 m under a 9 m ceiling (a 5 m band for the centres), over a
+  2.5 m box on the track.
+- ``grid_16_trees``: 16 UAVs in a 4 x 4 grid 7 m apart through trees 16-20 m apart.
+- ``letterbox``: a 5 m band for the centres (12-17 m) between a 10 m block and a slab from
+  19 m to the ceiling, 40 m deep and 120 m wide.
+- ``chased_to_window``: a 10 m sphere overtakes on the track at 12 m/s before the only
+  window of a wall.
+- ``anvil``: an 8 m sphere flies with the swarm and falls onto it at 4 m/s.
+- ``slow_leader_window``: the leader at 5.5 m/s (v_min 5 m/s) toward a wall whose only
+  window is 10 m off the track.
+- ``funnel``: two buildings yawed +-20 deg narrowing to a 24 m exit.
+- ``ring_24``: 24 UAVs in a 40 m ring through sparse trees and a head-on sphere.
+- ``diagonal_mover``: an unlimited 6 m cell crosses the track diagonally from ahead-right.
+
 Every course starts with every UAV clear of every obstacle's protection zone and is passable
 with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
 """
@@ -636,6 +659,7 @@ def third_round() -> dict[str, dict[str, Any]]:
     )
     out.update(confined())
     out.update(fourth_round())
+    out.update(fifth_round())
     return out
 
 
@@ -897,6 +921,206 @@ def fourth_round() -> dict[str, dict[str, Any]]:
         grid(3, 4, 10.0),
         [sphere("oncoming", (4.0, 330.0, 15.0), 12.0, (0.0, -8.0, 0.0))],
         seed=72,
+    )
+    return out
+
+
+def fifth_round() -> dict[str, dict[str, Any]]:
+    """The fifth round (see the module docstring)."""
+    out = {}
+    # a 16 m window in a 1 m wall at y = 170 m; a 20 m door (a box moving east at 1.5 m/s in
+    # front of the wall) covers it at the start and clears it (and its protection zone) at
+    # t = 14 s; the column's head reaches the wall at about 19 s
+    out["sliding_door"] = course(
+        "sliding-door",
+        "hexagon -> column -> hexagon; a door slides off the only window of a wall while the "
+        "column approaches it",
+        40.0,
+        HEXAGON,
+        [
+            window_wall("wall", 170.0, -60.0, 60.0, 1.0, 35.0, (53.0, 67.0, 8.0, 22.0)),
+            {**slab("door", -1.0, 166.5, 10.0, 1.0, 5.0, 25.0), "velocity_mps": [1.5, 0.0, 0.0]},
+        ],
+        seed=81,
+        phases=column_phases(6.0, 32.0, 40.0),
+        workspace={"z_max_m": 40.0},
+    )
+    # a floating yawed box (an airship, 30 m x 10 m x 10 m) crossing the track from the east
+    # at 4 m/s, at the flight level; its centre is on the track at t = 20 s (y = 160 m)
+    out["crossing_box"] = course(
+        "crossing-box",
+        "hexagon; a floating box yawed 30 deg (30 m x 10 m x 10 m) crosses the track at 4 m/s",
+        35.0,
+        HEXAGON,
+        [
+            {
+                **slab("airship", 80.0, 160.0, 15.0, 5.0, 10.0, 20.0),
+                "yaw_deg": 30.0,
+                "velocity_mps": [-4.0, 0.0, 0.0],
+            }
+        ],  # fmt: skip
+        seed=82,
+    )
+    zig = [(4.0 * i, 4.0 * (i + 1), 10.0 if i % 2 else -10.0) for i in range(1, 9)]
+    out["zigzag_trees"] = course(
+        "zigzag-trees",
+        "hexagon; the leader zig-zags at +-10 deg/s every 4 s through trees",
+        36.0,
+        HEXAGON,
+        [
+            tree("z1", -8.0, 60.0, 2.5, INF),
+            tree("z2", 12.0, 95.0, 3.0, INF),
+            tree("z3", -2.0, 130.0, 2.0, INF),
+            tree("z4", -25.0, 160.0, 3.0, INF),
+            tree("z5", 10.0, 190.0, 2.5, INF),
+            tree("z6", -12.0, 230.0, 3.0, INF),
+        ],  # fmt: skip
+        seed=83,
+        segments=[(0.0, 4.0, 0.0), *zig],
+    )
+    # ground 0, ceiling 9 m: the UAVs' centres may use 2-7 m; the hexagon at 5 m +-1.5 m
+    out["low_band"] = course(
+        "low-band",
+        "hexagon at 5 m under a 9 m ceiling (a 5 m band for the centres) through trees and "
+        "over a 2.5 m box on the track",
+        35.0,
+        HEXAGON,
+        [
+            tree("l1", 9.0, 70.0, 2.5, INF),
+            tree("l2", -10.0, 110.0, 3.0, INF),
+            box("low block", 0.0, 160.0, 8.0, 5.0, 2.5),
+            tree("l3", 14.0, 200.0, 2.0, INF),
+        ],  # fmt: skip
+        seed=84,
+        altitude=5.0,
+        workspace={"z_max_m": 9.0},
+    )
+    out["grid_16_trees"] = course(
+        "grid-16-trees",
+        "16 UAVs in a 4 x 4 grid 7 m apart through trees 16-20 m apart",
+        35.0,
+        grid(4, 4, 7.0),
+        [
+            tree("g1", -16.0, 80.0, 2.0, INF),
+            tree("g2", 2.0, 90.0, 2.5, INF),
+            tree("g3", 19.0, 84.0, 2.0, INF),
+            tree("g4", -9.0, 140.0, 3.0, INF),
+            tree("g5", 10.0, 150.0, 2.0, INF),
+            tree("g6", -2.0, 200.0, 2.5, INF),
+        ],  # fmt: skip
+        seed=85,
+    )
+    # a letterbox: a floating slab from 19 m to the 35 m ceiling over the track for 40 m,
+    # a 10 m block under it: the passage is 12-17 m for the centres (hexagon 13.5-16.5 m)
+    out["letterbox"] = course(
+        "letterbox",
+        "hexagon; a 5 m high letterbox between a block up to 10 m and a slab from 19 m to the "
+        "ceiling, 40 m deep and 120 m wide",
+        35.0,
+        HEXAGON,
+        [
+            slab("upper slab", 0.0, 160.0, 60.0, 20.0, 19.0, 35.0),
+            slab("lower block", 0.0, 160.0, 60.0, 20.0, 0.0, 10.0),
+        ],
+        seed=86,
+        workspace={"z_max_m": 35.0},
+    )
+    # a 10 m sphere overtakes at 12 m/s on the track (it catches the hexagon at ~9 s) while
+    # the column has to reach the window of a wall at y = 200 m
+    out["chased_to_window"] = course(
+        "chased-to-window",
+        "hexagon -> column -> hexagon; a 10 m sphere overtakes on the track at 12 m/s before "
+        "the only window of a wall",
+        40.0,
+        HEXAGON,
+        [
+            sphere("chaser", (0.0, -50.0, 15.0), 10.0, (0.0, 12.0, 0.0)),
+            window_wall("wall", 200.0, -60.0, 60.0, 1.0, 35.0, (53.0, 67.0, 8.0, 22.0)),
+        ],
+        seed=87,
+        phases=column_phases(8.0, 35.0, 40.0),
+        workspace={"z_max_m": 40.0},
+    )
+    # relative to the leader the sphere falls straight down onto it (same north speed)
+    out["anvil"] = course(
+        "anvil",
+        "hexagon; an 8 m sphere flies with the swarm and falls onto it at 4 m/s from 60 m",
+        30.0,
+        HEXAGON,
+        [sphere("anvil", (0.0, 0.0, 60.0), 8.0, (0.0, 8.0, -4.0))],
+        seed=88,
+    )
+    out["slow_leader_window"] = course(
+        "slow-leader-window",
+        "hexagon -> column -> hexagon at 5.5 m/s (v_min 5 m/s); the only window 10 m off the track",
+        45.0,
+        HEXAGON,
+        [window_wall("wall", 110.0, -60.0, 60.0, 1.0, 35.0, (63.0, 77.0, 8.0, 22.0))],
+        seed=89,
+        speed=5.5,
+        phases=column_phases(5.0, 35.0, 45.0),
+        workspace={"z_max_m": 40.0},
+    )
+    # a funnel of two 40 m buildings yawed +-20 deg narrowing to a 24 m exit at y = 170 m
+    out["funnel"] = course(
+        "funnel",
+        "hexagon; two buildings yawed +-20 deg form a funnel narrowing to a 24 m exit",
+        35.0,
+        HEXAGON,
+        [
+            box(
+                "west wing",
+                -12.0 - 3.0 - 20.0 * math.sin(math.radians(20.0)),
+                150.0,
+                3.0,
+                21.0,
+                30.0,
+                -20.0,
+            ),
+            box(
+                "east wing",
+                12.0 + 3.0 + 20.0 * math.sin(math.radians(20.0)),
+                150.0,
+                3.0,
+                21.0,
+                30.0,
+                20.0,
+            ),
+        ],  # fmt: skip
+        seed=90,
+        workspace={"z_max_m": 40.0},
+    )
+    out["ring_24"] = course(
+        "ring-24",
+        "24 UAVs in a 40 m ring through sparse trees and a 10 m sphere head-on at 5 m/s",
+        35.0,
+        ring(24, 40.0),
+        [
+            tree("s1", -30.0, 110.0, 3.0, INF),
+            tree("s2", 25.0, 140.0, 2.5, INF),
+            tree("s3", 0.0, 190.0, 3.0, INF),
+            sphere("oncoming", (6.0, 320.0, 15.0), 10.0, (0.0, -5.0, 0.0)),
+        ],  # fmt: skip
+        seed=91,
+    )
+    # an unlimited 6 m cell from ahead-right at 45 deg, 5 m/s; on the track at t = 18 s
+    out["diagonal_mover"] = course(
+        "diagonal-mover",
+        "hexagon; an unlimited 6 m cell crosses the track diagonally from ahead-right at 5 m/s",
+        35.0,
+        HEXAGON,
+        [
+            {
+                "kind": "cylinder",
+                "name": "diagonal",
+                "x_m": 18.0 * 5.0 / math.sqrt(2.0),
+                "y_m": 144.0 + 18.0 * 5.0 / math.sqrt(2.0),
+                "radius_m": 6.0,
+                "height_m": INF,
+                "velocity_mps": [-5.0 / math.sqrt(2.0), -5.0 / math.sqrt(2.0), 0.0],
+            }
+        ],  # fmt: skip
+        seed=92,
     )
     return out
 

@@ -512,7 +512,8 @@ def _check_starts_outside(
         sd_at = getattr(o, "signed_distance_at", None)
         if sd_at is None:  # a plugin without the geometry helpers: nothing to check
             continue
-        sd = np.asarray(sd_at(pos, 0.0), dtype=float).reshape(-1)
+        sd = np.asarray(_plugin_call(sd_at, f"obstacles[{j}]", pos, 0.0), dtype=float)
+        sd = sd.reshape(-1)
         i = int(np.argmin(sd))
         if sd[i] < -START_INSIDE_TOL_M:
             raise ConfigurationError(
