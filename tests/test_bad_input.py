@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import re
 import string
 import sys
 import warnings
@@ -596,10 +597,10 @@ FIELDS = [
         _rule(lambda v: _fin(v) and v > 0),
         lambda s: s.obstacles[2].radius,
     ),
-    Field(
-        ("obstacles", 0, "height_m"),
+    Field(  # jungle area 2: no UAV starts over it (UAV1 and UAV6 stand on jungle area 1)
+        ("obstacles", 1, "height_m"),
         _rule(lambda v: _is_number(v) and v > 0 and not math.isnan(v)),
-        lambda s: s.obstacles[0].height,
+        lambda s: s.obstacles[1].height,
     ),
     Field(("obstacles", 7, "x_m"), _rule(_fin), lambda s: s.obstacles[7].x),
     Field(
@@ -637,13 +638,26 @@ ANY_VALUE = (
 )
 
 
+#: the two start checks of the scenario (a start inside an obstacle, two starts within 2 R^p)
+START_CHECKS = re.compile(
+    r"starts [^ ]+ m inside obstacle |starts [^ ]+ m from .*closer than 2 R\^p"
+)
+
+
 @PROPERTY
 @given(st.sampled_from(FIELDS), ANY_VALUE)
 def test_any_value_loads_or_names_the_key(field, value):
     m = mutate(field.path, value)
     expected = field.rule(value)
     if expected is None:
-        got = field.read(load(m.raw))
+        try:
+            got = field.read(load(m.raw))
+        except ConfigurationError as exc:
+            # a valid value can still move a start into an obstacle or within 2 R^p of
+            # another UAV (a grown storm cell, a moved UAV): the start checks refuse it,
+            # naming the UAV (tests/test_start_clear.py)
+            assert exc.path.startswith("uavs[") and START_CHECKS.search(str(exc)), str(exc)
+            return
         assert got == pytest.approx(float(value), rel=1e-12, abs=1e-12)
     else:
         m.expected = expected or {fmt(field.path)}

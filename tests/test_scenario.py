@@ -318,7 +318,7 @@ def test_inf_only_for_cylinder_height():
     msg = _error(_replace("x_m = 16.0", "x_m = inf"))
     assert "uavs[0].x_m: must be a finite number, got inf" in msg
     assert math.isinf(
-        parse_scenario(PAPER, overrides=["obstacles[0].height_m=inf"]).obstacles[0].height
+        parse_scenario(PAPER, overrides=["obstacles[1].height_m=inf"]).obstacles[1].height
     )
 
 

@@ -1,4 +1,5 @@
-"""A UAV that starts inside an obstacle is a scenario error (named, exit 2), not a flight."""
+"""A UAV that starts inside an obstacle, or two UAVs whose protection zones overlap at the
+start, is a scenario error (named, exit 2), not a flight."""
 
 from __future__ import annotations
 
@@ -84,3 +85,34 @@ def test_cli_names_the_uav_and_exits_2(capsys):
     assert len(err) == 1
     assert "uavs[0]: UAV1 starts 3 m inside obstacle 'jungle area 1'" in err[0]
     assert main(["run", "--set", "uavs[0].z_m=3", "--no-figures"]) == 2
+
+
+def _two_uavs(tmp_path, gap: float, extra: str = ""):
+    second = ONE_UAV.split("[[formation]]")[0].split("[[uavs]]")[1]
+    second = second.replace('name = "A"', 'name = "B"').replace("x_m = 0", f"x_m = {gap}")
+    text = ONE_UAV.replace("[[formation]]", "[[uavs]]" + second + "[[formation]]")
+    text = text.replace("offsets_m = [[0, 0, 0]]", f"offsets_m = [[0, 0, 0], [{gap}, 0, 0]]")
+    path = tmp_path / "pair.toml"
+    path.write_text(text + extra)
+    return path
+
+
+def test_two_uavs_closer_than_twice_the_protection_radius_are_refused(tmp_path):
+    with pytest.raises(ConfigurationError) as exc:
+        load_scenario(_two_uavs(tmp_path, 3.0))
+    assert exc.value.path == "uavs[1]"
+    assert "B starts 3 m from A (uavs[0]), closer than 2 R^p = 4 m" in str(exc.value)
+    assert "mpc.protection_radius = 2 m" in str(exc.value)
+    # exactly 2 R^p apart is allowed (the protection spheres touch)
+    assert load_scenario(_two_uavs(tmp_path, 4.0)).uav_names == ("A", "B")
+    # the rule follows the configured radius
+    with pytest.raises(ConfigurationError, match="closer than 2 R.p = 5 m"):
+        load_scenario(_two_uavs(tmp_path, 4.0, "\n[mpc]\nprotection_radius = 2.5\n"))
+
+
+def test_cli_refuses_overlapping_starts_with_exit_2(capsys):
+    # the paper's closest pair, UAV5 and UAV6, starts 10.2 m apart: R^p = 10 m overlaps them
+    assert main(["check", "--set", "mpc.protection_radius=10"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "uavs[5]: UAV6 starts 10.2 m from UAV5 (uavs[4]), closer than 2 R^p = 20 m" in err[0]

@@ -15,7 +15,8 @@ File format (units are part of the key names: ``_m`` metres, ``_mps`` m/s, ``_mp
     [[leader.segments]]   t_start_s, t_end_s, v_mps, yaw_rate_degps, climb_rate_mps
                           (contiguous, from 0 to at least duration_s; Table 3)
     [[uavs]]              name (default "UAV<i>"), x_m, y_m, z_m, v_mps, psi_deg,
-                          lambda_mps (default 0)  (Table 2)
+                          lambda_mps (default 0)  (Table 2); each UAV starts outside every
+                          obstacle and at least 2 R^p from every other UAV
     [[formation]]         t_start_s, t_end_s, shape, offsets_m = [[x, y, z], ...] (one row per
                           UAV, leader body frame; contiguous, from 0 to at least duration_s)
     [[obstacles]]         kind (a registered obstacle) + that kind's keys; name (unique,

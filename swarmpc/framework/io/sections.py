@@ -512,7 +512,10 @@ def _check_starts_outside(
         sd_at = getattr(o, "signed_distance_at", None)
         if sd_at is None:  # a plugin without the geometry helpers: nothing to check
             continue
-        sd = np.asarray(_plugin_call(sd_at, f"obstacles[{j}]", pos, 0.0), dtype=float)
+        # an obstacle at an absurd but finite coordinate (1e154 m) is infinitely far: no
+        # overflow warning from the squares of its distance
+        with np.errstate(over="ignore", under="ignore"):
+            sd = np.asarray(_plugin_call(sd_at, f"obstacles[{j}]", pos, 0.0), dtype=float)
         sd = sd.reshape(-1)
         i = int(np.argmin(sd))
         if sd[i] < -START_INSIDE_TOL_M:
@@ -521,6 +524,29 @@ def _check_starts_outside(
                 "every UAV must start outside every obstacle (signed distance >= 0)",
                 f"uavs[{i}]",
             )
+
+
+def _check_starts_apart(
+    model: Any, names: Sequence[str], states: np.ndarray, protection_radius: float
+) -> None:
+    """Every pair of UAVs starts at least 2 R^p apart (eqs. 19-20): two protection spheres
+    that overlap at t = 0 are a separation violation before the first control, which no
+    controller can undo (the rule of a start inside an obstacle, for UAV pairs)."""
+    pos = states[:, list(model.position_indices)]
+    if len(pos) < 2:
+        return
+    need = 2.0 * float(protection_radius)
+    gaps = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+    gaps[np.tril_indices(len(pos))] = np.inf  # each pair once, i < j
+    i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+    if gaps[i, j] < need - START_INSIDE_TOL_M:
+        raise ConfigurationError(
+            f"{names[j]} starts {gaps[i, j]:.3g} m from {names[i]} (uavs[{i}]), closer than "
+            f"2 R^p = {need:g} m (mpc.protection_radius = {protection_radius:g} m): their "
+            "protection zones overlap before the first control; start them at least 2 R^p "
+            "apart or lower mpc.protection_radius",
+            f"uavs[{j}]",
+        )
 
 
 def read_sections(raw: Mapping[str, Any]) -> dict[str, Any]:
@@ -548,6 +574,7 @@ def read_sections(raw: Mapping[str, Any]) -> dict[str, Any]:
     faults = FaultSettings.from_config(sec) if sec is not None else FaultSettings()
     workspace = _parse_workspace(raw, model, uav_names, states)
     _check_starts_outside(obstacles, model, uav_names, states)
+    _check_starts_apart(model, uav_names, states, mpc.protection_radius)
     return {
         "name": name,
         "description": description,
