@@ -497,7 +497,8 @@ def _parse_workspace(
     return ws
 
 
-#: how far (m) a UAV's start may lie inside an obstacle (rounding of a start on a face)
+#: how far (m) a UAV's start may lie inside an obstacle (rounding of a start on a face), and
+#: two starts closer than 2 R^p (two protection spheres that touch)
 START_INSIDE_TOL_M = 1e-6
 
 
