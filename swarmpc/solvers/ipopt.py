@@ -30,6 +30,16 @@ log = logging.getLogger(__name__)
 #: IPOPT return statuses that count as converged
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
+#: IPOPT's own "acceptable" termination (its defaults), as :class:`IpoptSolver` options: the
+#: termination of the validation's reference optimum
+#: (:func:`swarmpc.validation.same_instance.reference_solver`)
+IPOPT_ACCEPTABLE_DEFAULTS = {
+    "acceptable_iter": 15,
+    "acceptable_tol": 1e-6,
+    "acceptable_obj_change_tol": 1e20,
+    "acceptable_compl_inf_tol": 1e-2,
+}
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class IpoptSolver(Solver):
@@ -49,14 +59,47 @@ class IpoptSolver(Solver):
         IPOPT convergence and constraint tolerances (the reported feasibility uses the
         problem's shared tolerance).
     warm_start_multipliers
-        Reuse the multipliers of the previous solve of the same UAV subproblem and structure.
+        Reuse the multipliers of the previous solve of the same UAV subproblem (the
+        problem's ``tag``) when it had the same structure; kept per tag, for its latest
+        structure only, so that the answer never depends on which ``nlpsol`` instances the
+        cache still holds. A problem without a tag is solved without memory (the same answer
+        for the same call, the solver contract).
     print_level
         IPOPT print level (0 = silent).
     max_structures
         How many ``nlpsol`` instances (one per problem structure) are kept; the least recently
-        used one (and its warm-start multipliers) is dropped beyond it. Each instance holds
+        used one is dropped beyond it. Each instance holds
         its SX graph and IPOPT's buffers (tens of MB on a forest course), so an unbounded
         cache grows to gigabytes over a long flight among many obstacles.
+    acceptable_iter, acceptable_tol, acceptable_obj_change_tol, acceptable_compl_inf_tol
+        IPOPT's "acceptable" termination (a converged status, ``Solved_To_Acceptable_Level``):
+        after ``acceptable_iter`` consecutive iterations that keep the constraints to
+        ``constr_viol_tol``, complementarity to ``acceptable_compl_inf_tol``, the overall
+        error below ``acceptable_tol`` and the objective within a relative
+        ``acceptable_obj_change_tol``: the iterates have stalled on a feasible point. The
+        clearance rows take maxima and minima of sub-step bounds (docs/safety.md), so at a
+        solution on a kink the dual residual does not vanish and IPOPT would otherwise spend
+        its whole ``max_iter`` at a point whose objective no longer changes (measured on the
+        first 10 s of the paper run with IPOPT's own acceptable defaults,
+        :data:`IPOPT_ACCEPTABLE_DEFAULTS`: 7 of 120 solves ran to 200 iterations, one with
+        the objective constant to 8 digits from the 31st, one oscillating in the 7th digit
+        at mu = 1e-4; ``python benchmarks/ipopt_profile.py --closed-loop 10``).
+        ``acceptable_iter = 0`` switches acceptable termination off.
+    relax_tolerated_rows
+        Rows that the warm start breaks by less than the problem's feasibility tolerance
+        (together at most a quarter of it) are handed to IPOPT with the warm start's value as
+        their bound instead of 0: a row that the free controls cannot change (a UAV resting on
+        the boundary of its required clearance under the no-growth rule, where the 1e-7 m
+        regularisation of the norms leaves it at +1e-7) is otherwise infeasible to IPOPT's
+        tighter ``constr_viol_tol`` and every solve of it runs to ``max_iter``. The answer
+        is judged by the shared problem definition as always.
+    warm_start_init_point
+        Start IPOPT's interior point from the previous solve's multipliers (IPOPT's
+        ``warm_start_init_point``, with ``warm_mu_init`` as the barrier parameter and
+        ``warm_bound_push`` as the push from the bounds) when they exist; a solve without
+        them uses a second ``nlpsol`` of the same structure built with IPOPT's cold
+        initialisation (built on first use). Without this option the multipliers passed to
+        ``nlpsol`` are ignored by IPOPT.
     retry_cold
         When the warm-started solve ends at an infeasible (or non-finite) point, solve once
         more from the hold-the-state plan without multipliers (documented fallback: on the
@@ -83,16 +126,33 @@ class IpoptSolver(Solver):
     print_level: int = 0
     retry_cold: bool = True
     max_structures: int = 24
+    acceptable_iter: int = 5
+    acceptable_tol: float = 1.0
+    acceptable_obj_change_tol: float = 1e-6
+    acceptable_compl_inf_tol: float = 1e-3
+    relax_tolerated_rows: bool = True
+    warm_start_init_point: bool = True
+    warm_mu_init: float = 1e-4
+    warm_bound_push: float = 1e-6
     _state: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for f in ("max_iter", "max_structures"):
+        for f, low in (("max_iter", 1), ("max_structures", 1), ("acceptable_iter", 0)):
             n = getattr(self, f)
-            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            if isinstance(n, bool) or not isinstance(n, int) or n < low:
                 raise ConfigurationError(
-                    f"must be an integer >= 1, got {n!r}", "solver.options." + f
+                    f"must be an integer >= {low}, got {n!r}", "solver.options." + f
                 )
-        for f in ("max_wall_time", "tol", "constr_viol_tol"):
+        for f in (
+            "max_wall_time",
+            "tol",
+            "constr_viol_tol",
+            "acceptable_tol",
+            "acceptable_obj_change_tol",
+            "acceptable_compl_inf_tol",
+            "warm_mu_init",
+            "warm_bound_push",
+        ):
             v = getattr(self, f)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigurationError(f"must be > 0, got {v!r}", "solver.options." + f)
@@ -103,7 +163,38 @@ class IpoptSolver(Solver):
             f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "_state"
         }
 
-    def _solver_for(self, problem: Any):
+    def _nlpsol_options(self, warm: bool) -> dict[str, Any]:
+        opts: dict[str, Any] = {
+            "print_time": False,
+            "ipopt.print_level": self.print_level,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": self.max_iter,
+            "ipopt.max_wall_time": self.max_wall_time,
+            "ipopt.tol": self.tol,
+            "ipopt.constr_viol_tol": self.constr_viol_tol,
+        }
+        if self.acceptable_iter > 0:
+            opts |= {
+                "ipopt.acceptable_iter": self.acceptable_iter,
+                "ipopt.acceptable_tol": self.acceptable_tol,
+                "ipopt.acceptable_obj_change_tol": self.acceptable_obj_change_tol,
+                "ipopt.acceptable_compl_inf_tol": self.acceptable_compl_inf_tol,
+                "ipopt.acceptable_constr_viol_tol": self.constr_viol_tol,
+            }
+        else:
+            opts["ipopt.acceptable_iter"] = 0
+        if warm:
+            opts |= {
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_init": self.warm_mu_init,
+                "ipopt.warm_start_bound_push": self.warm_bound_push,
+                "ipopt.warm_start_mult_bound_push": self.warm_bound_push,
+            }
+        return opts
+
+    def _solver_for(self, problem: Any, warm: bool = False):
+        """The ``nlpsol`` of ``problem``'s structure: with IPOPT's warm initialisation from
+        given multipliers (``warm``) or its cold one; built on first use."""
         ca = require("casadi")
         key = problem.structure_key()
         cache: collections.OrderedDict = self._state.setdefault(
@@ -112,39 +203,46 @@ class IpoptSolver(Solver):
         if key in cache:
             cache.move_to_end(key)
         else:
+            cache[key] = {}
+            while len(cache) > self.max_structures:
+                cache.popitem(last=False)
+        warm = warm and self.warm_start_init_point
+        if warm not in cache[key]:
             sym = symbolic_problem(problem)
             nlp = {"x": sym.x, "p": sym.p, "f": sym.f, "g": sym.g}
-            opts = {
-                "print_time": False,
-                "ipopt.print_level": self.print_level,
-                "ipopt.sb": "yes",
-                "ipopt.max_iter": self.max_iter,
-                "ipopt.max_wall_time": self.max_wall_time,
-                "ipopt.tol": self.tol,
-                "ipopt.constr_viol_tol": self.constr_viol_tol,
-            }
             built = self._state.get("built", 0)
             self._state["built"] = built + 1
-            cache[key] = ca.nlpsol(f"mpc_{built}", "ipopt", nlp, opts)
-            while len(cache) > self.max_structures:
-                old, _ = cache.popitem(last=False)
-                mults = self._state.get("multipliers", {})
-                for mkey in [m for m in mults if m[1] == old]:
-                    del mults[mkey]
-        return cache[key], key
+            cache[key][warm] = ca.nlpsol(f"mpc_{built}", "ipopt", nlp, self._nlpsol_options(warm))
+        return cache[key][warm], key
+
+    def _row_bounds(self, sproblem: Any, guess: np.ndarray) -> np.ndarray | float:
+        """IPOPT's upper bounds of the rows (``relax_tolerated_rows``): 0, or the warm
+        start's own value for rows it breaks by a tolerated amount."""
+        if not self.relax_tolerated_rows:
+            return 0.0
+        rows = sproblem.evaluate(guess).rows
+        pos = np.where(np.isfinite(rows), np.maximum(rows, 0.0), np.inf)
+        if not np.any(pos > 0.0) or pos.sum() > 0.25 * sproblem.feasibility_tolerance:
+            return 0.0
+        return pos
 
     def solve(self, problem: Any, warm_start: np.ndarray | None, rng: np.random.Generator):
         t0 = time.perf_counter()
         sproblem = padded(problem)  # shared structure: no rebuild inside the closed loop
-        solver, key = self._solver_for(sproblem)
+        key = sproblem.structure_key()
         guess = problem.hold_plan() if warm_start is None else np.asarray(warm_start, float)
         if guess.shape != (problem.control_horizon, problem.n_u) or not np.all(np.isfinite(guess)):
             guess = problem.hold_plan()
         p = sproblem.parameter_vector()
-        mkey = (getattr(problem, "tag", None), key)
+        # multipliers are remembered per tagged subproblem (the controller tags each UAV's
+        # subproblems), for its latest structure only; an untagged problem is solved afresh
+        tag = getattr(problem, "tag", None)
         mults = self._state.setdefault("multipliers", {})
-        warm_mults = mults.get(mkey) if self.warm_start_multipliers else None
-        status, nit, x, lam = self._run(solver, problem.free_part(guess), p, warm_mults)
+        memory = mults.get(tag) if self.warm_start_multipliers and tag is not None else None
+        warm_mults = memory[1] if memory is not None and memory[0] == key else None
+        solver, _ = self._solver_for(sproblem, warm=warm_mults is not None)
+        ubg = self._row_bounds(sproblem, guess)
+        status, nit, x, lam = self._run(solver, problem.free_part(guess), p, warm_mults, ubg)
         candidates = []  # (U, its evaluation, fallback tag): an unconverged point is a fallback
 
         def add(xs: np.ndarray, tag: str | None) -> None:
@@ -154,14 +252,18 @@ class IpoptSolver(Solver):
         if np.all(np.isfinite(x)):
             add(x, None if status in SUCCESS_STATUSES else "last_iterate")
         if self.retry_cold and not (candidates and candidates[0][1].feasible):
-            status2, nit2, x2, lam2 = self._run(solver, problem.free_part(problem.hold_plan()), p)
+            cold, _ = self._solver_for(sproblem, warm=False)
+            hold = problem.hold_plan()
+            status2, nit2, x2, lam2 = self._run(
+                cold, problem.free_part(hold), p, None, self._row_bounds(sproblem, hold)
+            )
             nit += nit2
             if np.all(np.isfinite(x2)):
                 add(x2, "cold_restart" if status2 in SUCCESS_STATUSES else "last_iterate")
             if status2 in SUCCESS_STATUSES:
                 status, lam = status2, lam2
-        if lam is not None and self.warm_start_multipliers:
-            mults[mkey] = lam
+        if lam is not None and self.warm_start_multipliers and tag is not None:
+            mults[tag] = (key, lam)
         converged = status in SUCCESS_STATUSES
         candidates.append((guess, problem.evaluate(guess), "warm_start"))
         best_U, best_ev, fallback = None, None, None
@@ -190,9 +292,16 @@ class IpoptSolver(Solver):
             trajectory=best_ev.trajectory,
         )
 
-    def _run(self, solver: Any, x0: np.ndarray, p: np.ndarray, mults: tuple | None = None):
+    def _run(
+        self,
+        solver: Any,
+        x0: np.ndarray,
+        p: np.ndarray,
+        mults: tuple | None = None,
+        ubg: np.ndarray | float = 0.0,
+    ):
         """One nlpsol call: (status, iterations, x, (lam_g, lam_x) or None)."""
-        args: dict[str, Any] = {"x0": x0, "p": p, "lbg": -np.inf, "ubg": 0.0}
+        args: dict[str, Any] = {"x0": x0, "p": p, "lbg": -np.inf, "ubg": ubg}
         if mults is not None:
             args["lam_g0"], args["lam_x0"] = mults
         with self._state["lock"]:

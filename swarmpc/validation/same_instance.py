@@ -42,7 +42,7 @@ import numpy as np
 from swarmpc.framework.control.simulator import make_solver
 from swarmpc.framework.core.problem import deb_better
 from swarmpc.framework.core.protocols import Solver
-from swarmpc.solvers.ipopt import IpoptSolver
+from swarmpc.solvers.ipopt import IPOPT_ACCEPTABLE_DEFAULTS, IpoptSolver
 from swarmpc.validation.instances import PHASES, Instance
 
 #: name of the multi-start IPOPT reference in the result rows
@@ -65,10 +65,13 @@ def replay_solver(name: str) -> Solver:
 
 def reference_solver(tolerance: float = 1e-6) -> Solver:
     """IPOPT as used for the multi-start reference: no retries, its constraint tolerance
-    the shared feasibility ``tolerance`` (summed violation, so never looser than it)."""
+    the shared feasibility ``tolerance`` (summed violation, so never looser than it), and
+    IPOPT's own acceptable termination (:data:`~swarmpc.solvers.ipopt.IPOPT_ACCEPTABLE_DEFAULTS`,
+    stricter than the stall rule the closed-loop solver stops on)."""
     key = ("reference", float(tolerance))
     if key not in _SOLVERS:
         _SOLVERS[key] = IpoptSolver(
+            **IPOPT_ACCEPTABLE_DEFAULTS,
             warm_start_multipliers=False,
             retry_cold=False,
             max_iter=500,

@@ -70,6 +70,7 @@ from swarmpc.framework.core.errors import (
     PluginError,
     SolverError,
 )
+from swarmpc.framework.core.geometry import NORM_BIAS_M
 from swarmpc.framework.core.problem import Evaluation, MPCProblem, control_parts, cost_weights
 from swarmpc.framework.core.protocols import Activation, MotionModel, Obstacle, Solver, SolveResult
 from swarmpc.framework.core.registry import solvers
@@ -855,7 +856,15 @@ class UAVController:
             closing = self.step_reach + float(np.linalg.norm(o.velocity)) * self.dt
             if sd > (ns + 1) * closing + rp:
                 continue
-            margin = rp if s.intrusion_rule == "strict" else min(rp, max(sd, s.intrusion_floor))
+            # no growth: the clearance measured at k, less the bias of the regularised norms
+            # (a distance is measured at most NORM_BIAS_M long): a UAV resting on a surface
+            # is asked for the clearance it truly has, not 1e-7 m more (which a solver
+            # moving along the surface may not be able to restore)
+            margin = (
+                rp
+                if s.intrusion_rule == "strict"
+                else min(rp, max(sd - NORM_BIAS_M, s.intrusion_floor))
+            )
             clear_idx.append(j)
             clear_flags.append((1.0, margin, 1.0 if getattr(o, "convex", False) else 0.0))
             motion.append((*o.displacement(t), *(o.velocity * self.dt)))

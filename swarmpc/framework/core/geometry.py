@@ -15,6 +15,8 @@ from swarmpc.framework.core.protocols import Activation
 #: added under square roots of norms so that their derivative stays finite at 0 (m^2);
 #: shifts a distance by at most 1e-7 m.
 NORM_EPS2 = 1e-14
+#: the largest shift of a distance by NORM_EPS2: sqrt(NORM_EPS2) (m)
+NORM_BIAS_M = NORM_EPS2**0.5
 
 
 def velocity_vector(v: float, psi: float, lam: float) -> np.ndarray:
