@@ -80,19 +80,18 @@ def test_a_second_solve_starts_from_the_first_ones_multipliers():
     problem.tag = ("uav", "xy")  # multipliers are remembered per tagged subproblem
     solver = IpoptSolver()
     first = solver.solve(problem, None, np.random.default_rng(0))
+    assert set(solver._state["multipliers"]) == {("uav", "xy")}
     again = solver.solve(problem, first.U, np.random.default_rng(0))
     assert first.status in SUCCESS_STATUSES and again.status in SUCCESS_STATUSES
-    (built,) = solver._state["solvers"].values()
-    assert set(built) == {False, True}  # the cold nlpsol, then the warm-initialised one
-    # started at its own solution and multipliers, IPOPT has (almost) nothing left to do
-    assert again.nit <= max(first.nit // 2, 3)
+    # started at its own solution and multipliers, IPOPT has less left to do
+    assert again.nit < first.nit
     assert again.fun == pytest.approx(first.fun, rel=1e-6, abs=1e-9)
-    # without the option the multipliers are ignored by IPOPT and only one nlpsol exists
-    plain = IpoptSolver(warm_start_init_point=False)
-    plain.solve(problem, None, np.random.default_rng(0))
-    plain.solve(problem, first.U, np.random.default_rng(0))
-    (only,) = plain._state["solvers"].values()
-    assert set(only) == {False}
+    # the same second solve with IPOPT's cold interior point (multipliers ignored) needs more
+    cold = IpoptSolver(warm_start_init_point=False)
+    cold.solve(problem, None, np.random.default_rng(0))
+    cold_again = cold.solve(problem, first.U, np.random.default_rng(0))
+    assert cold_again.nit > again.nit
+    assert cold_again.fun == pytest.approx(first.fun, rel=1e-6, abs=1e-9)
 
 
 def test_a_uav_resting_on_a_surface_is_asked_for_no_more_clearance_than_it_has():

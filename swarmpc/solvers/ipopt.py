@@ -94,12 +94,15 @@ class IpoptSolver(Solver):
         tighter ``constr_viol_tol`` and every solve of it runs to ``max_iter``. The answer
         is judged by the shared problem definition as always.
     warm_start_init_point
-        Start IPOPT's interior point from the previous solve's multipliers (IPOPT's
-        ``warm_start_init_point``, with ``warm_mu_init`` as the barrier parameter and
-        ``warm_bound_push`` as the push from the bounds) when they exist; a solve without
-        them uses a second ``nlpsol`` of the same structure built with IPOPT's cold
-        initialisation (built on first use). Without this option the multipliers passed to
-        ``nlpsol`` are ignored by IPOPT.
+        Start IPOPT's interior point warm (its ``warm_start_init_point``): the barrier
+        parameter at ``warm_mu_init`` instead of 0.1, pushed ``warm_bound_push`` from the
+        bounds, from the previous solve's multipliers where they exist and from zeros
+        otherwise. The initial plan is the shifted previous plan, near the answer, so a
+        cold barrier wastes iterations: measured on 60 paper instances solved independently
+        (no multipliers), 6 iterations median against 17, the objective equal to 4e-15 or
+        lower (one instance 3e-3 lower); in closed loop the multipliers of the previous
+        step add to it (``python benchmarks/ipopt_profile.py --closed-loop 20``). Without
+        this option the multipliers passed to ``nlpsol`` are ignored by IPOPT.
     retry_cold
         When the warm-started solve ends at an infeasible (or non-finite) point, solve once
         more from the hold-the-state plan without multipliers (documented fallback: on the
@@ -163,7 +166,7 @@ class IpoptSolver(Solver):
             f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "_state"
         }
 
-    def _nlpsol_options(self, warm: bool) -> dict[str, Any]:
+    def _nlpsol_options(self) -> dict[str, Any]:
         opts: dict[str, Any] = {
             "print_time": False,
             "ipopt.print_level": self.print_level,
@@ -183,7 +186,7 @@ class IpoptSolver(Solver):
             }
         else:
             opts["ipopt.acceptable_iter"] = 0
-        if warm:
+        if self.warm_start_init_point:
             opts |= {
                 "ipopt.warm_start_init_point": "yes",
                 "ipopt.mu_init": self.warm_mu_init,
@@ -192,9 +195,7 @@ class IpoptSolver(Solver):
             }
         return opts
 
-    def _solver_for(self, problem: Any, warm: bool = False):
-        """The ``nlpsol`` of ``problem``'s structure: with IPOPT's warm initialisation from
-        given multipliers (``warm``) or its cold one; built on first use."""
+    def _solver_for(self, problem: Any):
         ca = require("casadi")
         key = problem.structure_key()
         cache: collections.OrderedDict = self._state.setdefault(
@@ -203,17 +204,14 @@ class IpoptSolver(Solver):
         if key in cache:
             cache.move_to_end(key)
         else:
-            cache[key] = {}
-            while len(cache) > self.max_structures:
-                cache.popitem(last=False)
-        warm = warm and self.warm_start_init_point
-        if warm not in cache[key]:
             sym = symbolic_problem(problem)
             nlp = {"x": sym.x, "p": sym.p, "f": sym.f, "g": sym.g}
             built = self._state.get("built", 0)
             self._state["built"] = built + 1
-            cache[key][warm] = ca.nlpsol(f"mpc_{built}", "ipopt", nlp, self._nlpsol_options(warm))
-        return cache[key][warm], key
+            cache[key] = ca.nlpsol(f"mpc_{built}", "ipopt", nlp, self._nlpsol_options())
+            while len(cache) > self.max_structures:
+                cache.popitem(last=False)
+        return cache[key], key
 
     def _row_bounds(self, sproblem: Any, guess: np.ndarray) -> np.ndarray | float:
         """IPOPT's upper bounds of the rows (``relax_tolerated_rows``): 0, or the warm
@@ -236,11 +234,11 @@ class IpoptSolver(Solver):
         p = sproblem.parameter_vector()
         # multipliers are remembered per tagged subproblem (the controller tags each UAV's
         # subproblems), for its latest structure only; an untagged problem is solved afresh
-        tag = getattr(problem, "tag", None)
+        sub = getattr(problem, "tag", None)
         mults = self._state.setdefault("multipliers", {})
-        memory = mults.get(tag) if self.warm_start_multipliers and tag is not None else None
+        memory = mults.get(sub) if self.warm_start_multipliers and sub is not None else None
         warm_mults = memory[1] if memory is not None and memory[0] == key else None
-        solver, _ = self._solver_for(sproblem, warm=warm_mults is not None)
+        solver, _ = self._solver_for(sproblem)
         ubg = self._row_bounds(sproblem, guess)
         status, nit, x, lam = self._run(solver, problem.free_part(guess), p, warm_mults, ubg)
         candidates = []  # (U, its evaluation, fallback tag): an unconverged point is a fallback
@@ -252,18 +250,17 @@ class IpoptSolver(Solver):
         if np.all(np.isfinite(x)):
             add(x, None if status in SUCCESS_STATUSES else "last_iterate")
         if self.retry_cold and not (candidates and candidates[0][1].feasible):
-            cold, _ = self._solver_for(sproblem, warm=False)
             hold = problem.hold_plan()
             status2, nit2, x2, lam2 = self._run(
-                cold, problem.free_part(hold), p, None, self._row_bounds(sproblem, hold)
+                solver, problem.free_part(hold), p, None, self._row_bounds(sproblem, hold)
             )
             nit += nit2
             if np.all(np.isfinite(x2)):
                 add(x2, "cold_restart" if status2 in SUCCESS_STATUSES else "last_iterate")
             if status2 in SUCCESS_STATUSES:
                 status, lam = status2, lam2
-        if lam is not None and self.warm_start_multipliers and tag is not None:
-            mults[tag] = (key, lam)
+        if lam is not None and self.warm_start_multipliers and sub is not None:
+            mults[sub] = (key, lam)
         converged = status in SUCCESS_STATUSES
         candidates.append((guess, problem.evaluate(guess), "warm_start"))
         best_U, best_ev, fallback = None, None, None

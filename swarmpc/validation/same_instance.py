@@ -67,11 +67,13 @@ def reference_solver(tolerance: float = 1e-6) -> Solver:
     """IPOPT as used for the multi-start reference: no retries, its constraint tolerance
     the shared feasibility ``tolerance`` (summed violation, so never looser than it), and
     IPOPT's own acceptable termination (:data:`~swarmpc.solvers.ipopt.IPOPT_ACCEPTABLE_DEFAULTS`,
-    stricter than the stall rule the closed-loop solver stops on)."""
+    stricter than the stall rule the closed-loop solver stops on) and its own cold start of
+    the interior point from every starting plan (no ``warm_start_init_point``)."""
     key = ("reference", float(tolerance))
     if key not in _SOLVERS:
         _SOLVERS[key] = IpoptSolver(
             **IPOPT_ACCEPTABLE_DEFAULTS,
+            warm_start_init_point=False,
             warm_start_multipliers=False,
             retry_cold=False,
             max_iter=500,

@@ -84,7 +84,9 @@ class MPCSettings:
     intrusion_rule
         ``"no_growth"``: required clearance = min(R^p, current clearance) (an intrusion that
         exists at time k may not grow; the paper's start above jungle area 1,
-        docs/paper_reading.md, Section 4.2, feasibility), or
+        docs/paper_reading.md, Section 4.2, feasibility), the current clearance less the
+        1e-7 m by which the regularised norms overstate a distance
+        (:data:`swarmpc.framework.core.geometry.NORM_BIAS_M`), or
         ``"strict"``: clearance >= R^p always.
     intrusion_floor
         Under ``"no_growth"``, the required clearance is never below this (m):
