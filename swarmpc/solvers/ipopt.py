@@ -32,7 +32,8 @@ SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 #: IPOPT's own "acceptable" termination (its defaults), as :class:`IpoptSolver` options: the
 #: termination of the validation's reference optimum
-#: (:func:`swarmpc.validation.same_instance.reference_solver`)
+#: (:func:`swarmpc.validation.same_instance.reference_solver`); the acceptable constraint
+#: violation is held to ``constr_viol_tol`` (IPOPT's default 0.01 is not used)
 IPOPT_ACCEPTABLE_DEFAULTS = {
     "acceptable_iter": 15,
     "acceptable_tol": 1e-6,
@@ -80,10 +81,11 @@ class IpoptSolver(Solver):
         clearance rows take maxima and minima of sub-step bounds (docs/safety.md), so at a
         solution on a kink the dual residual does not vanish and IPOPT would otherwise spend
         its whole ``max_iter`` at a point whose objective no longer changes (measured on the
-        first 10 s of the paper run with IPOPT's own acceptable defaults,
-        :data:`IPOPT_ACCEPTABLE_DEFAULTS`: 7 of 120 solves ran to 200 iterations, one with
-        the objective constant to 8 digits from the 31st, one oscillating in the 7th digit
-        at mu = 1e-4; ``python benchmarks/ipopt_profile.py --closed-loop 10``).
+        first 20 s of the paper run with IPOPT's own acceptable defaults,
+        :data:`IPOPT_ACCEPTABLE_DEFAULTS`: 17 of 240 solves ran to 200 iterations, among
+        them one with the objective constant to 8 digits from the 31st and one oscillating
+        in the 7th digit at mu = 1e-4; 3 of 240 with the shipped rule;
+        ``python benchmarks/ipopt_profile.py --closed-loop 20``).
         ``acceptable_iter = 0`` switches acceptable termination off.
     relax_tolerated_rows
         Rows that the warm start breaks by less than the problem's feasibility tolerance
@@ -99,10 +101,11 @@ class IpoptSolver(Solver):
         bounds, from the previous solve's multipliers where they exist and from zeros
         otherwise. The initial plan is the shifted previous plan, near the answer, so a
         cold barrier wastes iterations: measured on 60 paper instances solved independently
-        (no multipliers), 6 iterations median against 17, the objective equal to 4e-15 or
-        lower (one instance 3e-3 lower); in closed loop the multipliers of the previous
-        step add to it (``python benchmarks/ipopt_profile.py --closed-loop 20``). Without
-        this option the multipliers passed to ``nlpsol`` are ignored by IPOPT.
+        (no multipliers, with the other options above), 6 iterations median against 17 and
+        the objective never higher than the cold start's by more than 4.4e-11 relative (one
+        instance 3.1e-3 lower); in closed loop the multipliers of the previous step add to
+        it (``python benchmarks/ipopt_profile.py --closed-loop 20``). Without this option
+        the multipliers passed to ``nlpsol`` are ignored by IPOPT.
     retry_cold
         When the warm-started solve ends at an infeasible (or non-finite) point, solve once
         more from the hold-the-state plan without multipliers (documented fallback: on the
