@@ -34,15 +34,14 @@ from typing import Any
 
 import numpy as np
 
+from swarmpc.solvers.ipopt import IPOPT_ACCEPTABLE_DEFAULTS
+
 #: variant name -> (``IpoptSolver`` options, extra ``nlpsol`` options)
 VARIANTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "shipped": ({}, {}),
     "former": (
         {
-            "acceptable_iter": 15,
-            "acceptable_tol": 1e-6,
-            "acceptable_obj_change_tol": 1e20,
-            "acceptable_compl_inf_tol": 1e-2,
+            **IPOPT_ACCEPTABLE_DEFAULTS,
             "relax_tolerated_rows": False,
             "warm_start_init_point": False,
         },

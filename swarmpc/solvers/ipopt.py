@@ -230,7 +230,7 @@ class IpoptSolver(Solver):
     def solve(self, problem: Any, warm_start: np.ndarray | None, rng: np.random.Generator):
         t0 = time.perf_counter()
         sproblem = padded(problem)  # shared structure: no rebuild inside the closed loop
-        key = sproblem.structure_key()
+        solver, key = self._solver_for(sproblem)
         guess = problem.hold_plan() if warm_start is None else np.asarray(warm_start, float)
         if guess.shape != (problem.control_horizon, problem.n_u) or not np.all(np.isfinite(guess)):
             guess = problem.hold_plan()
@@ -241,7 +241,6 @@ class IpoptSolver(Solver):
         mults = self._state.setdefault("multipliers", {})
         memory = mults.get(sub) if self.warm_start_multipliers and sub is not None else None
         warm_mults = memory[1] if memory is not None and memory[0] == key else None
-        solver, _ = self._solver_for(sproblem)
         ubg = self._row_bounds(sproblem, guess)
         status, nit, x, lam = self._run(solver, problem.free_part(guess), p, warm_mults, ubg)
         candidates = []  # (U, its evaluation, fallback tag): an unconverged point is a fallback
