@@ -9,14 +9,22 @@ IPOPT ``nlpsol`` construction for every structure) measured apart, before the ti
 Usage::
 
     python benchmarks/solve_step.py [--every 4] [--solvers apcmpio,ipopt,...] [--json FILE]
+                                    [--every-row]
 
 ``--json FILE`` writes ``{solver: {"median_ms", "p95_ms", "max_ms", "n",
 "per_uav_step_median_ms", "one_time_s"}, "_meta": {...}}``.
+
+``--every-row`` also solves every instance with each population solver's search evaluating
+every obstacle row (``CompiledKernels.member_eval_full``, the search before the far-step
+skip of the kernel's ``SKIP_FAR_STEPS``), alternating with the shipped search on the same
+instance, and prints the per-instance time ratio and whether the plans are identical.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import platform
 import sys
@@ -28,6 +36,22 @@ import numpy as np
 DEFAULT_SOLVERS = ("apcmpio", "cmpio", "pio", "pso", "ipopt", "apcmpio+ipopt")
 #: the paper's Table 9: APCMPIO runtime per UAV per step (s), range over the UAVs
 PAPER_MS = (140.0, 230.0)
+POPULATION = ("apcmpio", "cmpio", "pio", "pso")
+
+
+@contextlib.contextmanager
+def every_row():
+    """Within the block, the population solvers search with every obstacle row evaluated."""
+    from swarmpc.framework.core import problem as P
+
+    saved = dict(P._NUMBA)
+    for key, k in saved.items():
+        P._NUMBA[key] = dataclasses.replace(k, member_eval=k.member_eval_full)
+    try:
+        yield
+    finally:
+        P._NUMBA.clear()
+        P._NUMBA.update(saved)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -36,6 +60,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--solvers", default=",".join(DEFAULT_SOLVERS))
     ap.add_argument("--json", default=None, help="write the figures to this file")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--every-row",
+        action="store_true",
+        help="also time the population searches evaluating every obstacle row (same run)",
+    )
     args = ap.parse_args(argv)
 
     from swarmpc.framework.io.scenario import load_scenario
@@ -62,16 +91,28 @@ def main(argv: list[str] | None = None) -> int:
             if key not in seen:
                 seen.add(key)
                 solver.solve(inst.problem, inst.warm_start, np.random.default_rng(0))
+        paired = args.every_row and name in POPULATION
+        if paired:
+            with every_row():
+                for inst in instances:
+                    solver.solve(inst.problem, inst.warm_start, np.random.default_rng(0))
         one_time = time.perf_counter() - t1
-        times = []
+        times, full_times, same = [], [], 0
         per_step: dict[tuple[int, int], float] = defaultdict(float)
         for inst in instances:
             rng = np.random.default_rng([args.seed, inst.index, j])
             ts = time.perf_counter()
-            solver.solve(inst.problem, inst.warm_start, rng)
+            res = solver.solve(inst.problem, inst.warm_start, rng)
             dt = 1e3 * (time.perf_counter() - ts)
             times.append(dt)
             per_step[(inst.k, inst.uav)] += dt
+            if paired:
+                rng = np.random.default_rng([args.seed, inst.index, j])
+                with every_row():
+                    ts = time.perf_counter()
+                    ref = solver.solve(inst.problem, inst.warm_start, rng)
+                    full_times.append(1e3 * (time.perf_counter() - ts))
+                same += bool(np.array_equal(res.U, ref.U) and res.fun == ref.fun)
         t = np.array(times)
         ps = np.array(list(per_step.values()))
         out[name] = {
@@ -83,6 +124,15 @@ def main(argv: list[str] | None = None) -> int:
             "per_uav_step_p95_ms": float(np.percentile(ps, 95)),
             "one_time_s": one_time,
         }
+        if paired:
+            f = np.array(full_times)
+            out[name]["every_row"] = {
+                "median_ms": float(np.median(f)),
+                "p95_ms": float(np.percentile(f, 95)),
+                "ratio_median": float(np.median(t / f)),
+                "ratio_p25_p75": [float(np.percentile(t / f, 25)), float(np.percentile(t / f, 75))],
+                "identical_plans": same,
+            }
     out["_meta"] = {
         "scenario": sc.name,
         "instances": len(instances),
@@ -102,6 +152,16 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['per_uav_step_median_ms']:12.2f} {r['one_time_s']:11.1f}"
         )
     print(f"paper (Table 9, APCMPIO per UAV per step): {PAPER_MS[0]:.0f}-{PAPER_MS[1]:.0f} ms")
+    for name in names:
+        f = out[name].get("every_row")
+        if f:
+            lo, hi = f["ratio_p25_p75"]
+            print(
+                f"{name}: every obstacle row evaluated {f['median_ms']:.2f} ms median "
+                f"(p95 {f['p95_ms']:.2f}); shipped / every row per instance: median "
+                f"{f['ratio_median']:.3f} (quartiles {lo:.3f}-{hi:.3f}); identical plans "
+                f"{f['identical_plans']} of {out[name]['n']}"
+            )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(out, fh, indent=2)

@@ -264,3 +264,78 @@ def test_moving_obstacle_rows_are_the_static_sdf_at_the_displaced_point():
             got = ev.rows[first + j * per_obstacle : first + (j + 1) * per_obstacle]
             np.testing.assert_allclose(got, expect, atol=1e-9)
     assert 0 < n_coarse < n_steps  # both kinds of step were checked
+
+
+SKIP_CASES = (
+    "clearance_rows",
+    "safety_horizon",
+    "sample_rows",
+    "clearance_near_and_far",
+    "uav_terms",
+    "everything",
+)
+
+
+@pytest.mark.parametrize("case", SKIP_CASES)
+def test_search_skipping_far_steps_scores_candidates_exactly_like_every_row(case):
+    """The population search's evaluator skips the obstacle steps a carried lower bound of
+    the signed distance already clears (kernel SKIP_FAR_STEPS); its cost and violation are
+    bit for bit those of the evaluator over every row, on held and violating candidates."""
+    rng = np.random.default_rng(5)
+    n_violating = 0
+    for required in (0.5, 2.0, 20.0, 45.0):
+        kw = {k: v for k, v in CASES[case].items() if k != "required"}
+        p = make_problem(rng, **kw, required=required)
+        ker = p.kernels
+        pa = p.numba_args()
+        for _ in range(60):
+            z = rng.uniform(size=p.n_free)
+            c, v = ker.member_eval(z, pa)
+            cf, vf = ker.member_eval_full(z, pa)
+            assert (c, v) == (cf, vf)
+            ev = p.evaluate(p.decode(z))  # the shared definition (numpy summation order)
+            assert c == pytest.approx(ev.cost, rel=1e-12)
+            assert v == pytest.approx(ev.violation, rel=1e-12, abs=1e-12)
+            n_violating += v > 0.0
+    assert n_violating > 20
+
+
+def test_skipped_steps_are_steps_whose_rows_all_hold():
+    """Run the clearance rows with and without the skip (numpy backend, the same source):
+    steps are skipped (rows -1) only where every row of the full computation holds with at
+    least SKIP_SLACK_M, some steps are skipped and some are not, and the rows of the steps
+    that are evaluated are unchanged."""
+    from swarmpc.framework.core import kernel as K
+    from swarmpc.framework.core.mathops import specialise
+    from swarmpc.framework.core.problem import _model_globals
+
+    g = _model_globals(SemiDecoupledModel, "numpy")
+    g["sdf_dispatch"] = lambda kind, px, py, pz, prm: specialise(KINDS[kind].sdf, "numpy")(
+        px, py, pz, prm
+    )
+    full = specialise(K.obstacle_clearance_rows, "numpy", g)
+    skip = specialise(K.obstacle_clearance_rows, "numpy", {**g, "SKIP_FAR_STEPS": True})
+    rng = np.random.default_rng(3)
+    n_skipped = n_kept = 0
+    for M in (0, 4):
+        for required in (2.0, 20.0):
+            p = make_problem(rng, clear=True, moving=True, safety_horizon=12, substeps=M)
+            U = p.decode(rng.uniform(size=p.n_free))
+            traj = p.evaluate(U).trajectory
+            per_step = max(M, 1)
+            n = (p.safety_horizon - MODEL.position_delay_steps) * per_step
+            for j in range(len(OBS)):
+                flags = np.array([1.0, required, float(OBS[j].convex)])
+                args = (p.clearance_kinds[j], p.clearance_params[j], flags, p.clearance_motion[j])
+                gf, gs = np.zeros(n), np.zeros(n)
+                assert full(*args, traj, p.safety_horizon, M, np.zeros(per_step + 1), gf, 0) == n
+                assert skip(*args, traj, p.safety_horizon, M, np.zeros(per_step + 1), gs, 0) == n
+                for s0 in range(0, n, per_step):
+                    rows_f, rows_s = gf[s0 : s0 + per_step], gs[s0 : s0 + per_step]
+                    if np.all(rows_s == -1.0) and not np.all(rows_f == -1.0):
+                        n_skipped += 1
+                        assert np.all(rows_f <= -K.SKIP_SLACK_M)
+                    else:
+                        n_kept += 1
+                        np.testing.assert_array_equal(rows_s, rows_f)
+    assert n_skipped > 10 and n_kept > 10

@@ -54,6 +54,18 @@ from swarmpc.framework.core.mathops import fabs, floor, fmax, fmin, lazy_branche
 #: active row
 COARSE_SLACK_M = 0.5
 
+#: slack (m) by which a step's lower bound must clear the required clearance for the search
+#: to skip its rows (:func:`obstacle_clearance_rows` with ``SKIP_FAR_STEPS``)
+SKIP_SLACK_M = 1e-6
+
+#: True only in the specialisation the population search evaluates its candidates with
+#: (:func:`member_eval` via :func:`swarmpc.framework.core.problem.numba_kernels`): a step
+#: that a carried lower bound of the signed distance already clears is written as held
+#: (-1) without evaluating the obstacle. The search sums only violated rows, so its cost
+#: and violation are exactly those of the full rows; :meth:`MPCProblem.evaluate`, the
+#: CasADi path and ``swarmpc verify`` always compute every row.
+SKIP_FAR_STEPS = False
+
 # --- re-bound per model / obstacle-kind table (placeholders for the numpy backend) --------
 NX = 6
 NU = 3
@@ -249,6 +261,12 @@ def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
     ay = traj[DELAY, IY] - (motion[1] + DELAY * motion[4])
     az = traj[DELAY, IZ] - (motion[2] + DELAY * motion[5])
     fw[0] = sdf_dispatch(kind, ax, ay, az, prm)
+    # SKIP_FAR_STEPS: ``carried`` bounds the signed distance at the step's start from below
+    # (exact after an evaluated step); on a step of length hs every point is at least
+    # carried - hs from the surface (1-Lipschitz), every bound of the rows below is at least
+    # that, so a step with carried - hs >= required + SKIP_SLACK_M holds all its rows
+    carried = fw[0]
+    fresh = True  # fw[0] is the signed distance at the step's start
     for s in range(DELAY, Ns):
         bx = traj[s + 1, IX] - (motion[0] + (s + 1) * motion[3])
         by = traj[s + 1, IY] - (motion[1] + (s + 1) * motion[4])
@@ -256,11 +274,25 @@ def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
         dx = bx - ax
         dy = by - ay
         dz = bz - az
+        hs = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
+        if SKIP_FAR_STEPS and carried - hs >= flags[1] + SKIP_SLACK_M:
+            for _m in range(M if M > 0 else 1):
+                g[r] = -1.0
+                r += 1
+            carried = carried - hs
+            fresh = False
+            ax = bx
+            ay = by
+            az = bz
+            continue
+        if SKIP_FAR_STEPS and not fresh and M > 0:
+            fw[0] = sdf_dispatch(kind, ax, ay, az, prm)
+            fresh = True
         if M == 0:  # the paper's rows: clearance at the samples only
             fw[1] = sdf_dispatch(kind, bx, by, bz, prm)
             g[r] = select(on, flags[1] - fw[1], -1.0)
             r += 1
-        hs = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
+            carried = fw[1]
         h = hs / (M if M > 0 else 1)
         if M > 0:
             fw[M] = sdf_dispatch(kind, bx, by, bz, prm)
@@ -287,6 +319,8 @@ def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
                 g[r] = select(on, flags[1] - select(far, coarse, select(convex, low, lip)), -1.0)
                 r += 1
         fw[0] = fw[M]  # (M = 0: fw[0] is not read)
+        if M > 0:
+            carried = fw[M]
         ax = bx
         ay = by
         az = bz

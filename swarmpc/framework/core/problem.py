@@ -99,9 +99,13 @@ class CompiledKernels:
     """The numba-compiled kernel functions for one (model, obstacle-kind table)."""
 
     kernel: Any
+    #: cost and violation of a candidate, the search's evaluator (skips the obstacle steps
+    #: a carried bound already clears: kernel ``SKIP_FAR_STEPS``)
     member_eval: Any
     decode: Any
     encode: Any
+    #: the same over every row (compiled on first call; tests and benchmarks compare the two)
+    member_eval_full: Any
 
 
 _NUMBA: dict[tuple, CompiledKernels] = {}
@@ -120,18 +124,30 @@ def numba_kernels(
         g["wrap_angle"] = specialise(_k.wrap_angle, "numba")
         g["safe_inv"] = specialise(_k.safe_inv, "numba")
         g["segment_separation"] = specialise(_k.segment_separation, "numba")
+        # the search's candidates skip the steps a carried bound already clears (kernel
+        # SKIP_FAR_STEPS: the same cost and violation); evaluate() computes every row
+        g_search = {**g, "SKIP_FAR_STEPS": True}
         g["obstacle_clearance_rows"] = specialise(
             _k.obstacle_clearance_rows, "numba", g, inline="always"
+        )
+        g_search["obstacle_clearance_rows"] = specialise(
+            _k.obstacle_clearance_rows, "numba", g_search, inline="always"
         )
         # inlined at numba-IR level into member_eval and the search loops: saves passing the
         # ~20 argument arrays per candidate (measured: 0.97 -> 0.69 us per evaluation)
         kern = specialise(_k.problem_kernel, "numba", g, inline="always")
+        kern_search = specialise(_k.problem_kernel, "numba", g_search, inline="always")
         dec = specialise(_k.decode, "numba", g, inline="always")
         enc = specialise(_k.encode, "numba", g)
-        mev = specialise(
-            _k.member_eval, "numba", {"decode": dec, "problem_kernel": kern}, inline="always"
+        mev, mev_full = (
+            specialise(
+                _k.member_eval, "numba", {"decode": dec, "problem_kernel": k}, inline="always"
+            )
+            for k in (kern_search, kern)
         )
-        out = CompiledKernels(kernel=kern, member_eval=mev, decode=dec, encode=enc)
+        out = CompiledKernels(
+            kernel=kern, member_eval=mev, decode=dec, encode=enc, member_eval_full=mev_full
+        )
         _NUMBA[key] = out
         return out
 
