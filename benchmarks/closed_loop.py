@@ -13,7 +13,10 @@
    ``--steps`` closed-loop steps (median and spread), and per UAV, for each of the
    ``--modes`` (``coordination:workers``, default ``sequential:1``; e.g.
    ``sequential:1,synchronous:2`` measures ``mpc.coordination = "synchronous"`` on two threads
-   beside the paper's sequential order in the same run, with the ratio to the first mode).
+   beside the paper's sequential order in the same run, with the ratio to the first mode; a
+   third field ``every-row``, e.g. ``sequential:1:every-row``, flies that mode with the
+   search scoring every row, ``swarmpc.framework.core.problem.search_over_every_row``:
+   the same flight without the kernel's ``SKIP_FAR_STEPS`` shortcuts).
 
 Usage::
 
@@ -103,8 +106,13 @@ def _paper(solver: str) -> dict:
     }
 
 
-def _scaling(n: int, steps: int, solver: str, coordination: str, workers: int) -> dict:
+def _scaling(
+    n: int, steps: int, solver: str, coordination: str, workers: int, every_row: bool = False
+) -> dict:
+    import contextlib
+
     from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.core.problem import search_over_every_row
     from swarmpc.framework.io.generator import generate_scenario
     from swarmpc.framework.io.scenario import scenario_from_dict
 
@@ -120,7 +128,8 @@ def _scaling(n: int, steps: int, solver: str, coordination: str, workers: int) -
             raise KeyboardInterrupt  # simulate returns the completed steps
 
     start = time.perf_counter()
-    simulate(sc, solver_name=solver, on_step=on_step, workers=workers)
+    with search_over_every_row() if every_row else contextlib.nullcontext():
+        simulate(sc, solver_name=solver, on_step=on_step, workers=workers)
     walls = np.diff([start, *stamps])[1:]  # drop step 0 (new structures compile there)
     med = float(np.median(walls))
     return {
@@ -132,6 +141,7 @@ def _scaling(n: int, steps: int, solver: str, coordination: str, workers: int) -
         "per_uav_ms": 1e3 * med / n,
         "coordination": coordination,
         "workers": workers,
+        "search": "every row" if every_row else "shipped",
     }
 
 
@@ -171,22 +181,25 @@ def main(argv: list[str] | None = None) -> int:
             f"solve per UAV-step median {p['solve_time_median_ms']:.1f} ms"
         )
     out["scaling"] = []
-    modes = [(c.strip(), int(w)) for c, w in (m.split(":") for m in args.modes.split(","))]
+    modes = []
+    for m in args.modes.split(","):
+        c, w, *rest = m.split(":")
+        modes.append((c.strip(), int(w), rest == ["every-row"]))
     print(
-        f"{'N':>5s} {'coordination':>13s} {'workers':>7s} {'step median s':>14s} {'p90 s':>8s} "
-        f"{'per UAV ms':>11s} {'ratio':>6s}"
+        f"{'N':>5s} {'coordination':>13s} {'workers':>7s} {'search':>9s} {'step median s':>14s} "
+        f"{'p90 s':>8s} {'per UAV ms':>11s} {'ratio':>6s}"
     )
     for n in [int(s) for s in args.sizes.split(",") if s.strip()]:
         first = None
-        for coordination, workers in modes:
-            r = _scaling(n, max(args.steps, 2), args.solver, coordination, workers)
+        for coordination, workers, every in modes:
+            r = _scaling(n, max(args.steps, 2), args.solver, coordination, workers, every)
             first = r["step_wall_median_s"] if first is None else first
             r["ratio_to_first_mode"] = r["step_wall_median_s"] / first
             out["scaling"].append(r)
             print(
-                f"{n:5d} {coordination:>13s} {workers:7d} {r['step_wall_median_s']:14.3f} "
-                f"{r['step_wall_p90_s']:8.3f} {r['per_uav_ms']:11.2f} "
-                f"{r['ratio_to_first_mode']:6.2f}"
+                f"{n:5d} {coordination:>13s} {workers:7d} {r['search']:>9s} "
+                f"{r['step_wall_median_s']:14.3f} {r['step_wall_p90_s']:8.3f} "
+                f"{r['per_uav_ms']:11.2f} {r['ratio_to_first_mode']:6.2f}"
             )
             sys.stdout.flush()
     if args.json:
@@ -199,14 +212,16 @@ def main(argv: list[str] | None = None) -> int:
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(5, 3.5))
-        for coordination, workers in modes:
+        for coordination, workers, every in modes:
+            search = "every row" if every else "shipped"
             rows = [
                 r
                 for r in out["scaling"]
-                if (r["coordination"], r["workers"]) == (coordination, workers)
+                if (r["coordination"], r["workers"], r["search"]) == (coordination, workers, search)
             ]
             ns = [r["n_uav"] for r in rows]
             tag = f"{coordination}, {workers} worker{'s' if workers > 1 else ''}"
+            tag += ", every row scored" if every else ""
             line = ax.plot(ns, [r["per_uav_ms"] for r in rows], "o-", label=f"per UAV ({tag})")
             ax.plot(
                 ns,

@@ -14,17 +14,15 @@ Usage::
 ``--json FILE`` writes ``{solver: {"median_ms", "p95_ms", "max_ms", "n",
 "per_uav_step_median_ms", "one_time_s"}, "_meta": {...}}``.
 
-``--every-row`` also solves every instance with each population solver's search evaluating
-every obstacle row (``CompiledKernels.member_eval_full``, the search before the far-step
-skip of the kernel's ``SKIP_FAR_STEPS``), alternating with the shipped search on the same
-instance, and prints the per-instance time ratio and whether the plans are identical.
+``--every-row`` also solves every instance with each population solver's search scoring
+every row (``swarmpc.framework.core.problem.search_over_every_row``, the search before the
+shortcuts of the kernel's ``SKIP_FAR_STEPS``), alternating with the shipped search on the
+same instance, and prints the per-instance time ratio and whether the plans are identical.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import dataclasses
 import json
 import platform
 import sys
@@ -39,21 +37,6 @@ PAPER_MS = (140.0, 230.0)
 POPULATION = ("apcmpio", "cmpio", "pio", "pso")
 
 
-@contextlib.contextmanager
-def every_row():
-    """Within the block, the population solvers search with every obstacle row evaluated."""
-    from swarmpc.framework.core import problem as P
-
-    saved = dict(P._NUMBA)
-    for key, k in saved.items():
-        P._NUMBA[key] = dataclasses.replace(k, member_eval=k.member_eval_full)
-    try:
-        yield
-    finally:
-        P._NUMBA.clear()
-        P._NUMBA.update(saved)
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--every", type=int, default=4, help="keep every N-th step's instances")
@@ -63,10 +46,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--every-row",
         action="store_true",
-        help="also time the population searches evaluating every obstacle row (same run)",
+        help="also time the population searches scoring every row (same run)",
     )
     args = ap.parse_args(argv)
 
+    from swarmpc.framework.core.problem import search_over_every_row as every_row
     from swarmpc.framework.io.scenario import load_scenario
     from swarmpc.validation.instances import record_instances
     from swarmpc.validation.same_instance import replay_solver
@@ -157,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         if f:
             lo, hi = f["ratio_p25_p75"]
             print(
-                f"{name}: every obstacle row evaluated {f['median_ms']:.2f} ms median "
+                f"{name}: every row scored {f['median_ms']:.2f} ms median "
                 f"(p95 {f['p95_ms']:.2f}); shipped / every row per instance: median "
                 f"{f['ratio_median']:.3f} (quartiles {lo:.3f}-{hi:.3f}); identical plans "
                 f"{f['identical_plans']} of {out[name]['n']}"

@@ -40,6 +40,7 @@ def make_problem(
     safety_horizon=None,
     substeps=4,
     required=2.0,
+    swarm=0,
 ):
     x0 = np.array([0.0, 0.0, 10.0, np.radians(90) + rng.normal(0, 0.2), 12.0, rng.normal()])
     ref = np.column_stack(
@@ -59,6 +60,14 @@ def make_problem(
         ns = max(horizon, safety_horizon or 0)
         kw["neighbours"] = rng.normal(0, 4, (2, ns + 1, 3)) + np.array([10.0, 3.0, 12.0])
         kw["neighbour_flags"] = np.array([[1.0, 1.0, 4.0], [1.0, 1.0, 3.0]])
+    if swarm:  # neighbours flying past over +-60 m, terms on for a few
+        ns = max(horizon, safety_horizon or 0)
+        start = rng.uniform(-60, 60, (swarm, 1, 3)) * [1.0, 1.0, 0.1] + [10.0, 0.0, 12.0]
+        vel = rng.normal(0, 4, (swarm, 1, 3)) * [1.0, 1.0, 0.2] + [0.0, 5.0, 0.0]
+        kw["neighbours"] = start + vel * np.arange(ns + 1)[None, :, None]
+        kw["neighbour_flags"] = np.column_stack(
+            [rng.random(swarm) < 0.2, rng.random(swarm) < 0.9, rng.uniform(3.0, 6.0, swarm)]
+        ).astype(float)
     if clear:
         kw["clearance_kinds"] = [KINDS.index(type(o)) for o in OBS]
         kw["clearance_params"] = np.array([o.parameter_row() for o in OBS])
@@ -273,18 +282,21 @@ SKIP_CASES = (
     "clearance_near_and_far",
     "uav_terms",
     "everything",
+    "swarm",
 )
+CASES_SKIP = {**CASES, "swarm": {"swarm": 40, "clear": True, "safety_horizon": 12}}
 
 
 @pytest.mark.parametrize("case", SKIP_CASES)
 def test_search_skipping_far_steps_scores_candidates_exactly_like_every_row(case):
     """The population search's evaluator skips the obstacle steps a carried lower bound of
-    the signed distance already clears (kernel SKIP_FAR_STEPS); its cost and violation are
-    bit for bit those of the evaluator over every row, on held and violating candidates."""
+    the signed distance already clears and the separation rows of neighbours far in x
+    (kernel SKIP_FAR_STEPS); its cost and violation are bit for bit those of the evaluator
+    over every row, on held and violating candidates."""
     rng = np.random.default_rng(5)
     n_violating = 0
     for required in (0.5, 2.0, 20.0, 45.0):
-        kw = {k: v for k, v in CASES[case].items() if k != "required"}
+        kw = {k: v for k, v in CASES_SKIP[case].items() if k != "required"}
         p = make_problem(rng, **kw, required=required)
         ker = p.kernels
         pa = p.numba_args()
@@ -339,3 +351,21 @@ def test_skipped_steps_are_steps_whose_rows_all_hold():
                         n_kept += 1
                         np.testing.assert_array_equal(rows_s, rows_f)
     assert n_skipped > 10 and n_kept > 10
+
+
+def test_apcmpio_plans_the_same_with_every_row_scored():
+    """The search's shortcuts change no plan: APCMPIO on a problem with a swarm of
+    neighbours and obstacles returns the same controls, cost and violation when every row
+    is scored (search_over_every_row)."""
+    from swarmpc.framework.core.problem import search_over_every_row
+    from swarmpc.solvers.pio_family import APCMPIO
+
+    p = make_problem(np.random.default_rng(8), swarm=40, clear=True, safety_horizon=12)
+    solver = APCMPIO()
+    a = solver.solve(p, None, np.random.default_rng(1))
+    with search_over_every_row():
+        assert p.kernels.member_eval is p.kernels.member_eval_full
+        b = solver.solve(p, None, np.random.default_rng(1))
+    assert p.kernels.member_eval is not p.kernels.member_eval_full
+    np.testing.assert_array_equal(a.U, b.U)
+    assert (a.fun, a.violation, a.nfev) == (b.fun, b.violation, b.nfev)

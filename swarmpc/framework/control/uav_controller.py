@@ -888,20 +888,26 @@ class UAVController:
         # culling it leaves cost and violation unchanged
         nom = self._nominal(x0, warm, ns)
         nbs, flags = [], []
-        for q, extra, rows_only in plans:
-            qq = _extend(q, ns)
-            dist = np.linalg.norm(qq - p0, axis=1)
-            hop = np.r_[np.linalg.norm(np.diff(qq, axis=0), axis=1), 0.0]
+        if plans:  # all plans at once (n, N_s + 1, 3): the same tests as plan by plan
+            Q = np.stack([_extend(q, ns) for q, _, _ in plans])
+            extra = np.array([e for _, e, _ in plans], dtype=float)
+            dist = np.linalg.norm(Q - p0, axis=2)
+            hop = np.zeros(dist.shape)
+            hop[:, :-1] = np.linalg.norm(np.diff(Q, axis=1), axis=2)
             slack = self.step_reach * (np.arange(ns + 1) + 1) + hop + self.interaction_distance
-            if np.all(dist > slack + extra):
-                continue
-            d_now = float(dist[0])
-            d_pred = float(np.min(np.linalg.norm(nom[: horizon + 1] - qq[: horizon + 1], axis=1)))
-            term = not rows_only and (d_now < s.uav_activation or d_pred < s.uav_activation)
-            need = 2 * rp + extra
-            sep = need if s.intrusion_rule == "strict" else min(need, d_now)
-            nbs.append(qq)
-            flags.append((1.0 if term else 0.0, 1.0, sep))
+            keep = ~np.all(dist > slack + extra[:, None], axis=1)
+            d_pred = np.min(
+                np.linalg.norm(nom[None, : horizon + 1] - Q[:, : horizon + 1], axis=2), 1
+            )
+            for i in np.flatnonzero(keep):
+                rows_only = plans[i][2]
+                d_now = float(dist[i, 0])
+                near = d_now < s.uav_activation or float(d_pred[i]) < s.uav_activation
+                term = not rows_only and near
+                need = 2 * rp + float(extra[i])
+                sep = need if s.intrusion_rule == "strict" else min(need, d_now)
+                nbs.append(Q[i])
+                flags.append((1.0 if term else 0.0, 1.0, sep))
         return {
             "x0": x0,
             "ref": ref,

@@ -61,9 +61,11 @@ SKIP_SLACK_M = 1e-6
 #: True only in the specialisation the population search evaluates its candidates with
 #: (:func:`member_eval` via :func:`swarmpc.framework.core.problem.numba_kernels`): a step
 #: that a carried lower bound of the signed distance already clears is written as held
-#: (-1) without evaluating the obstacle. The search sums only violated rows, so its cost
-#: and violation are exactly those of the full rows; :meth:`MPCProblem.evaluate`, the
-#: CasADi path and ``swarmpc verify`` always compute every row.
+#: (-1) without evaluating the obstacle, and only the neighbours near in x at a step get
+#: their separation row (:func:`near_separation_rows`). The search sums only violated
+#: rows, so its cost and violation are exactly those of the full rows;
+#: :meth:`MPCProblem.evaluate`, the CasADi path and ``swarmpc verify`` always compute every
+#: row.
 SKIP_FAR_STEPS = False
 
 # --- re-bound per model / obstacle-kind table (placeholders for the numpy backend) --------
@@ -122,6 +124,20 @@ def segment_separation(rx0, ry0, rz0, rx1, ry1, rz1):
     qy = ry0 + s * dy
     qz = rz0 + s * dz
     return sqrt(qx * qx + qy * qy + qz * qz + NORM_EPS2)
+
+
+def separation_row(traj, nbp, nbf, j, s):
+    """The separation row (g <= 0) of this UAV to neighbour plan ``j`` along step s -> s+1:
+    the required separation less the closed-form minimum distance over the step
+    (:func:`segment_separation`), -1 where the row is off."""
+    rx0 = traj[s, IX] - nbp[j, 3 * s]
+    ry0 = traj[s, IY] - nbp[j, 3 * s + 1]
+    rz0 = traj[s, IZ] - nbp[j, 3 * s + 2]
+    rx1 = traj[s + 1, IX] - nbp[j, 3 * s + 3]
+    ry1 = traj[s + 1, IY] - nbp[j, 3 * s + 4]
+    rz1 = traj[s + 1, IZ] - nbp[j, 3 * s + 5]
+    d = segment_separation(rx0, ry0, rz0, rx1, ry1, rz1)
+    return select(nbf[j, 1] > 0.5, nbf[j, 2] - d, -1.0)
 
 
 def problem_kernel(
@@ -193,6 +209,8 @@ def problem_kernel(
     # UAV-UAV terms, eqs. 19-20, against the higher-priority UAVs' plans
     for j in range(nbp.shape[0]):
         on = nbf[j, 0] > 0.5
+        if lazy_branches and not on:  # every term below would be select(on, ., 0.0) = 0
+            continue
         for s in range(Np + 1):
             dx = traj[s, IX] - nbp[j, 3 * s]
             dy = traj[s, IY] - nbp[j, 3 * s + 1]
@@ -218,17 +236,13 @@ def problem_kernel(
     # obstacle clearance along each step (continuous, :func:`obstacle_clearance_rows`)
     for j in range(oc.shape[0]):
         r = obstacle_clearance_rows(kinds[j], oc[j, :], ocm[j, :], ocv[j, :], traj, Ns, M, fw, g, r)
-    for j in range(nbp.shape[0]):
-        for s in range(DELAY, Ns):
-            rx0 = traj[s, IX] - nbp[j, 3 * s]
-            ry0 = traj[s, IY] - nbp[j, 3 * s + 1]
-            rz0 = traj[s, IZ] - nbp[j, 3 * s + 2]
-            rx1 = traj[s + 1, IX] - nbp[j, 3 * s + 3]
-            ry1 = traj[s + 1, IY] - nbp[j, 3 * s + 4]
-            rz1 = traj[s + 1, IZ] - nbp[j, 3 * s + 5]
-            d = segment_separation(rx0, ry0, rz0, rx1, ry1, rz1)
-            g[r] = select(nbf[j, 1] > 0.5, nbf[j, 2] - d, -1.0)
-            r += 1
+    if SKIP_FAR_STEPS:  # the search sums these rows itself (:func:`near_separation_rows`)
+        r += nbp.shape[0] * (Ns - DELAY)
+    else:
+        for j in range(nbp.shape[0]):
+            for s in range(DELAY, Ns):
+                g[r] = separation_row(traj, nbp, nbf, j, s)
+                r += 1
     for s in range(DELAY + 1, Ns + 1):
         g[r] = wsb[0] - traj[s, IX]
         g[r + 1] = traj[s, IX] - wsb[1]
@@ -370,13 +384,71 @@ def encode(U, x0, free, Nm, mp, z, xw):
             xw[i] = nxt[i]
 
 
+def _first_at_least(a, v):
+    """Index of the first entry of the ascending array ``a`` that is >= v (len(a) if none)."""
+    lo = 0
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+def near_separation_rows(traj, nbp, nbf, Ns, order, xs, reach, r0, idx, val):
+    """The search's separation rows (``SKIP_FAR_STEPS``): the violated rows of the block
+    that starts at row ``r0`` of :func:`problem_kernel`'s layout (neighbour j, step s at
+    ``r0 + j (Ns - DELAY) + s - DELAY``), as row indices ``idx[:k]`` in ascending order and
+    their values ``val[:k]``; returns k. Only the neighbours whose x at step s lies within
+    ``reach[s]`` + this step's length of the UAV's x, and whose y and z lie as close, are
+    evaluated (:func:`separation_row`).
+
+    Exact: over the step the relative position moves by at most the two steps' lengths, so a
+    neighbour farther on any axis than the largest required separation + both lengths (+
+    SKIP_SLACK_M; ``reach[s]`` holds all but this UAV's own length) keeps its row below
+    zero. ``order`` (Ns + 1, n_nb) sorts the neighbours by x at each step, ``xs`` holds those
+    x (:meth:`swarmpc.framework.core.problem.MPCProblem.numba_args`).
+    """
+    n = nbp.shape[0]
+    ns = Ns - DELAY
+    k = 0
+    for s in range(DELAY, Ns):
+        dx = traj[s + 1, IX] - traj[s, IX]
+        dy = traj[s + 1, IY] - traj[s, IY]
+        dz = traj[s + 1, IZ] - traj[s, IZ]
+        rad = reach[s] + sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
+        px = traj[s, IX]
+        t = _first_at_least(xs[s], px - rad)
+        while t < n and xs[s, t] <= px + rad:
+            j = order[s, t]
+            t += 1
+            if fabs(traj[s, IY] - nbp[j, 3 * s + 1]) > rad:
+                continue
+            if fabs(traj[s, IZ] - nbp[j, 3 * s + 2]) > rad:
+                continue
+            row = separation_row(traj, nbp, nbf, j, s)
+            if row > 0.0:  # insert in index order (the order every-row summation adds in)
+                at = r0 + j * ns + s - DELAY
+                i = k
+                while i > 0 and idx[i - 1] > at:
+                    idx[i] = idx[i - 1]
+                    val[i] = val[i - 1]
+                    i -= 1
+                idx[i] = at
+                val[i] = row
+                k += 1
+    return k
+
+
 def member_eval(z, pa):
     """Cost and violation of one population member (normalised coordinates), numba path.
 
     ``pa`` is the tuple built by :meth:`swarmpc.framework.core.problem.MPCProblem.numba_args`.
     """
     x0, ufix, free, ref, Np, Ns, Nm, M, wts, mp, oxy, oz, kinds, oc, ocm, ocv, nbp, nbf = pa[:18]
-    tp, wsb, traj, g, fw, U, xw = pa[18:]
+    tp, wsb, traj, g, fw, U, xw = pa[18:25]
     decode(z, x0, ufix, free, Nm, mp, U, xw)
     jxy, jz = problem_kernel(
         U,
@@ -403,6 +475,21 @@ def member_eval(z, pa):
         fw,
     )
     viol = 0.0
+    if SKIP_FAR_STEPS:
+        # the same rows in the same order as below, the separation block from its violated
+        # rows only (problem_kernel leaves that block unwritten here)
+        r0 = pa[28]
+        r1 = r0 + nbp.shape[0] * (Ns - DELAY)
+        for r in range(r0):
+            if g[r] > 0.0:
+                viol += g[r]
+        k = near_separation_rows(traj, nbp, nbf, Ns, pa[25], pa[26], pa[27], r0, pa[29], pa[30])
+        for i in range(k):
+            viol += pa[30][i]
+        for r in range(r1, g.shape[0]):
+            if g[r] > 0.0:
+                viol += g[r]
+        return jxy + jz, viol
     for r in range(g.shape[0]):
         if g[r] > 0.0:
             viol += g[r]

@@ -9,9 +9,10 @@ solvers) or traced with CasADi (:func:`symbolic_problem`, IPOPT).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -109,6 +110,23 @@ class CompiledKernels:
 
 
 _NUMBA: dict[tuple, CompiledKernels] = {}
+_EVERY_ROW = [False]  # search_over_every_row() in force
+
+
+@contextlib.contextmanager
+def search_over_every_row() -> Iterator[None]:
+    """Within the block, the population solvers score their candidates over every row
+    (:attr:`CompiledKernels.member_eval_full`) instead of skipping the rows that provably
+    hold (kernel ``SKIP_FAR_STEPS``): the same plans, slower. For benchmarks that measure
+    the shortcut in the same run (``benchmarks/solve_step.py --every-row``,
+    ``benchmarks/closed_loop.py --modes sequential:1:every-row``) and tests. Not
+    thread-safe: enter it outside the solves."""
+    before = _EVERY_ROW[0]
+    _EVERY_ROW[0] = True
+    try:
+        yield
+    finally:
+        _EVERY_ROW[0] = before
 
 
 def numba_kernels(
@@ -124,9 +142,11 @@ def numba_kernels(
         g["wrap_angle"] = specialise(_k.wrap_angle, "numba")
         g["safe_inv"] = specialise(_k.safe_inv, "numba")
         g["segment_separation"] = specialise(_k.segment_separation, "numba")
+        g["separation_row"] = specialise(_k.separation_row, "numba", g, inline="always")
         # the search's candidates skip the steps a carried bound already clears (kernel
         # SKIP_FAR_STEPS: the same cost and violation); evaluate() computes every row
         g_search = {**g, "SKIP_FAR_STEPS": True}
+        g_search["_first_at_least"] = specialise(_k._first_at_least, "numba", inline="always")
         g["obstacle_clearance_rows"] = specialise(
             _k.obstacle_clearance_rows, "numba", g, inline="always"
         )
@@ -139,11 +159,17 @@ def numba_kernels(
         kern_search = specialise(_k.problem_kernel, "numba", g_search, inline="always")
         dec = specialise(_k.decode, "numba", g, inline="always")
         enc = specialise(_k.encode, "numba", g)
+        near = specialise(_k.near_separation_rows, "numba", g_search, inline="always")
         mev, mev_full = (
-            specialise(
-                _k.member_eval, "numba", {"decode": dec, "problem_kernel": k}, inline="always"
+            specialise(_k.member_eval, "numba", {**extra, "decode": dec}, inline="always")
+            for extra in (
+                {
+                    "problem_kernel": kern_search,
+                    "near_separation_rows": near,
+                    "SKIP_FAR_STEPS": True,
+                },
+                {"problem_kernel": kern},
             )
-            for k in (kern_search, kern)
         )
         out = CompiledKernels(
             kernel=kern, member_eval=mev, decode=dec, encode=enc, member_eval_full=mev_full
@@ -367,7 +393,8 @@ class MPCProblem:
     @property
     def kernels(self) -> CompiledKernels:
         """The compiled numba kernels of this problem's model and kind table."""
-        return numba_kernels(type(self.model), self.kind_table)
+        k = numba_kernels(type(self.model), self.kind_table)
+        return dataclasses.replace(k, member_eval=k.member_eval_full) if _EVERY_ROW[0] else k
 
     def numba_args(self) -> tuple:
         """The argument tuple ``pa`` of :func:`swarmpc.framework.core.kernel.member_eval`."""
@@ -384,8 +411,30 @@ class MPCProblem:
                 np.zeros(max(self.substeps, 1) + 1),
                 np.zeros((self.control_horizon, self.n_u)),
                 np.zeros(self.n_x),
+                *self._neighbours_by_x(),
             )
         return self._pa
+
+    def _neighbours_by_x(self) -> tuple:
+        """The search's index of the neighbour plans (kernel ``near_separation_rows``):
+        ``order`` (N_s + 1, n_nb) the neighbours sorted by x at each step, ``xs`` those x (m),
+        ``reach`` (N_s + 1,) the largest required separation + the largest step length of any
+        neighbour plan from that step + SKIP_SLACK_M (m), the first separation row, and
+        scratch for the violated rows' indices and values (n_nb (N_s - delay),)."""
+        ns, n = self.safety_horizon, len(self.nbp)
+        q = self.nbp.reshape(n, self.nbp.shape[1] // 3, 3)[:, : ns + 1]
+        x = np.ascontiguousarray(q[:, :, 0].T)  # (N_s + 1, n_nb)
+        order = np.argsort(x, axis=1, kind="stable").astype(np.int64)
+        xs = np.ascontiguousarray(np.take_along_axis(x, order, axis=1))
+        reach = np.zeros(ns + 1)
+        if n:
+            hop = np.linalg.norm(np.diff(q, axis=1), axis=2)  # (n_nb, N_s)
+            reach[:ns] = float(np.max(self.nbf[:, 2])) + hop.max(axis=0) + _k.SKIP_SLACK_M
+        groups = self.row_groups()
+        first = int(np.argmax(groups == 1)) if n else 0
+        block = int(np.sum(groups == 1))
+        scratch = (np.zeros(block, dtype=np.int64), np.zeros(block))
+        return np.ascontiguousarray(order), xs, reach, first, *scratch
 
     def _kernel_args(self) -> tuple:
         """Parameters of :func:`swarmpc.framework.core.kernel.problem_kernel` after ``U``."""
@@ -683,6 +732,7 @@ def symbolic_problem(problem: MPCProblem, *, traced_blocks: bool = True) -> Symb
     g_ns["wrap_angle"] = specialise(_k.wrap_angle, "casadi")
     g_ns["safe_inv"] = specialise(_k.safe_inv, "casadi")
     g_ns["segment_separation"] = specialise(_k.segment_separation, "casadi")
+    g_ns["separation_row"] = specialise(_k.separation_row, "casadi", g_ns)
     g_ns["obstacle_clearance_rows"] = (
         _traced_clearance_rows(model_cls, problem.kind_table, g_ns)
         if traced_blocks
