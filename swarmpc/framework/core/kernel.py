@@ -61,8 +61,8 @@ SKIP_SLACK_M = 1e-6
 #: True only in the specialisation the population search evaluates its candidates with
 #: (:func:`member_eval` via :func:`swarmpc.framework.core.problem.numba_kernels`): a step
 #: that a carried lower bound of the signed distance already clears is written as held
-#: (-1) without evaluating the obstacle, and only the neighbours near in x at a step get
-#: their separation row (:func:`near_separation_rows`). The search sums only violated
+#: (-1) without evaluating the obstacle, and only the neighbours near on every axis at a
+#: step get their separation row (:func:`near_separation_rows`). The search sums only violated
 #: rows, so its cost and violation are exactly those of the full rows;
 #: :meth:`MPCProblem.evaluate`, the CasADi path and ``swarmpc verify`` always compute every
 #: row.

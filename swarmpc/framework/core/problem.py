@@ -100,8 +100,9 @@ class CompiledKernels:
     """The numba-compiled kernel functions for one (model, obstacle-kind table)."""
 
     kernel: Any
-    #: cost and violation of a candidate, the search's evaluator (skips the obstacle steps
-    #: a carried bound already clears: kernel ``SKIP_FAR_STEPS``)
+    #: cost and violation of a candidate, the search's evaluator (skips the rows that
+    #: provably hold: obstacle steps a carried bound clears, neighbours far at a step;
+    #: kernel ``SKIP_FAR_STEPS``)
     member_eval: Any
     decode: Any
     encode: Any
