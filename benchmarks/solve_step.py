@@ -34,7 +34,6 @@ import numpy as np
 DEFAULT_SOLVERS = ("apcmpio", "cmpio", "pio", "pso", "ipopt", "apcmpio+ipopt")
 #: the paper's Table 9: APCMPIO runtime per UAV per step (s), range over the UAVs
 PAPER_MS = (140.0, 230.0)
-POPULATION = ("apcmpio", "cmpio", "pio", "pso")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from swarmpc.framework.core.problem import search_over_every_row as every_row
     from swarmpc.framework.io.scenario import load_scenario
+    from swarmpc.solvers.population import PopulationSolver
     from swarmpc.validation.instances import record_instances
     from swarmpc.validation.same_instance import replay_solver
 
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
             if key not in seen:
                 seen.add(key)
                 solver.solve(inst.problem, inst.warm_start, np.random.default_rng(0))
-        paired = args.every_row and name in POPULATION
+        paired = args.every_row and isinstance(solver, PopulationSolver)
         if paired:
             with every_row():
                 for inst in instances:

@@ -895,14 +895,12 @@ class UAVController:
             hop = np.zeros(dist.shape)
             hop[:, :-1] = np.linalg.norm(np.diff(Q, axis=1), axis=2)
             slack = self.step_reach * (np.arange(ns + 1) + 1) + hop + self.interaction_distance
-            keep = ~np.all(dist > slack + extra[:, None], axis=1)
-            d_pred = np.min(
-                np.linalg.norm(nom[None, : horizon + 1] - Q[:, : horizon + 1], axis=2), 1
-            )
-            for i in np.flatnonzero(keep):
+            kept = np.flatnonzero(~np.all(dist > slack + extra[:, None], axis=1))
+            gap = np.linalg.norm(nom[None, : horizon + 1] - Q[kept, : horizon + 1], axis=2)
+            for i, d_pred in zip(kept, np.min(gap, axis=1), strict=True):
                 rows_only = plans[i][2]
                 d_now = float(dist[i, 0])
-                near = d_now < s.uav_activation or float(d_pred[i]) < s.uav_activation
+                near = d_now < s.uav_activation or float(d_pred) < s.uav_activation
                 term = not rows_only and near
                 need = 2 * rp + float(extra[i])
                 sep = need if s.intrusion_rule == "strict" else min(need, d_now)

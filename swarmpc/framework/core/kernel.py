@@ -474,23 +474,21 @@ def member_eval(z, pa):
         g,
         fw,
     )
-    viol = 0.0
-    if SKIP_FAR_STEPS:
-        # the same rows in the same order as below, the separation block from its violated
-        # rows only (problem_kernel leaves that block unwritten here)
-        r0 = pa[28]
-        r1 = r0 + nbp.shape[0] * (Ns - DELAY)
-        for r in range(r0):
-            if g[r] > 0.0:
-                viol += g[r]
-        k = near_separation_rows(traj, nbp, nbf, Ns, pa[25], pa[26], pa[27], r0, pa[29], pa[30])
-        for i in range(k):
-            viol += pa[30][i]
-        for r in range(r1, g.shape[0]):
-            if g[r] > 0.0:
-                viol += g[r]
-        return jxy + jz, viol
-    for r in range(g.shape[0]):
+    if not SKIP_FAR_STEPS:
+        return jxy + jz, add_violated(g, 0, g.shape[0], 0.0)
+    # the same rows added in the same order, the separation block (which problem_kernel
+    # leaves unwritten here) from its violated rows only
+    r0 = pa[28]
+    viol = add_violated(g, 0, r0, 0.0)
+    k = near_separation_rows(traj, nbp, nbf, Ns, pa[25], pa[26], pa[27], r0, pa[29], pa[30])
+    for i in range(k):
+        viol += pa[30][i]
+    return jxy + jz, add_violated(g, r0 + nbp.shape[0] * (Ns - DELAY), g.shape[0], viol)
+
+
+def add_violated(g, lo, hi, acc):
+    """``acc`` plus the positive rows of ``g[lo:hi]``, added in row order."""
+    for r in range(lo, hi):
         if g[r] > 0.0:
-            viol += g[r]
-    return jxy + jz, viol
+            acc += g[r]
+    return acc

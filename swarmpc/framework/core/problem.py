@@ -161,16 +161,16 @@ def numba_kernels(
         dec = specialise(_k.decode, "numba", g, inline="always")
         enc = specialise(_k.encode, "numba", g)
         near = specialise(_k.near_separation_rows, "numba", g_search, inline="always")
-        mev, mev_full = (
-            specialise(_k.member_eval, "numba", {**extra, "decode": dec}, inline="always")
-            for extra in (
-                {
-                    "problem_kernel": kern_search,
-                    "near_separation_rows": near,
-                    "SKIP_FAR_STEPS": True,
-                },
-                {"problem_kernel": kern},
-            )
+        common = {
+            "decode": dec,
+            "add_violated": specialise(_k.add_violated, "numba", inline="always"),
+        }
+        search = {"problem_kernel": kern_search, "near_separation_rows": near}
+        mev = specialise(
+            _k.member_eval, "numba", {**common, **search, "SKIP_FAR_STEPS": True}, inline="always"
+        )
+        mev_full = specialise(
+            _k.member_eval, "numba", {**common, "problem_kernel": kern}, inline="always"
         )
         out = CompiledKernels(
             kernel=kern, member_eval=mev, decode=dec, encode=enc, member_eval_full=mev_full
