@@ -68,6 +68,11 @@ SKIP_SLACK_M = 1e-6
 #: row.
 SKIP_FAR_STEPS = False
 
+#: True only in the search's specialisation (with SKIP_FAR_STEPS): the rows are not stored,
+#: each violated row is added to the running sum in the scratch's last slot as it is
+#: written (:func:`put_row`), in row order, the order :func:`add_violated` adds them in
+SUM_ROWS = False
+
 # --- re-bound per model / obstacle-kind table (placeholders for the numpy backend) --------
 NX = 6
 NU = 3
@@ -155,7 +160,9 @@ def problem_kernel(
     certified lower bound over ``M`` sub-steps, one row each); UAV separation along every
     step (closed form, :func:`segment_separation`); workspace bounds at the samples (a box:
     the extremes of a segment are at its ends). Positions up to step DELAY are fixed by the
-    state at k.
+    state at k. In the search's specialisation (SKIP_FAR_STEPS, SUM_ROWS) the rows are summed
+    rather than stored and the kernel stops after the clearance rows: :func:`member_eval`
+    adds the separation and workspace rows in their row order.
     """
     # prediction model, eq. 9 over N_p; then the model's safety continuation up to N_s
     for i in range(NX):
@@ -225,33 +232,50 @@ def problem_kernel(
         sm = s if s < Nm else Nm - 1
         rows = model_rows(traj[s, :], traj[s + 1, :], U[sm, :], mp)
         for i in range(NROWS):
-            g[r] = rows[i]
+            put_row(g, r, rows[i])
             r += 1
     for s in range(Np, Ns):
         uc = model_continue(traj[s, :], U[Nm - 1, :], traj[Np - 1, :], mp)
         rows = model_rows(traj[s, :], traj[s + 1, :], uc, mp)
         for i in range(NROWS):
-            g[r] = rows[i]
+            put_row(g, r, rows[i])
             r += 1
     # obstacle clearance along each step (continuous, :func:`obstacle_clearance_rows`)
     for j in range(oc.shape[0]):
         r = obstacle_clearance_rows(kinds[j], oc[j, :], ocm[j, :], ocv[j, :], traj, Ns, M, fw, g, r)
-    if SKIP_FAR_STEPS:  # the search sums these rows itself (:func:`near_separation_rows`)
-        r += nbp.shape[0] * (Ns - DELAY)
-    else:
-        for j in range(nbp.shape[0]):
-            for s in range(DELAY, Ns):
-                g[r] = separation_row(traj, nbp, nbf, j, s)
-                r += 1
-    for s in range(DELAY + 1, Ns + 1):
-        g[r] = wsb[0] - traj[s, IX]
-        g[r + 1] = traj[s, IX] - wsb[1]
-        g[r + 2] = wsb[2] - traj[s, IY]
-        g[r + 3] = traj[s, IY] - wsb[3]
-        g[r + 4] = wsb[4] - traj[s, IZ]
-        g[r + 5] = traj[s, IZ] - wsb[5]
-        r += 6
+    if SKIP_FAR_STEPS:  # the search adds the separation and workspace rows (member_eval)
+        return jxy, jz
+    for j in range(nbp.shape[0]):
+        for s in range(DELAY, Ns):
+            put_row(g, r, separation_row(traj, nbp, nbf, j, s))
+            r += 1
+    workspace_rows(traj, wsb, Ns, g, r)
     return jxy, jz
+
+
+def workspace_rows(traj, wsb, Ns, g, r):
+    """The workspace rows of the samples DELAY + 1 .. ``Ns`` (six per sample: x, y, z
+    within ``wsb``), written from row ``r`` on (:func:`put_row`)."""
+    for s in range(DELAY + 1, Ns + 1):
+        put_row(g, r, wsb[0] - traj[s, IX])
+        put_row(g, r + 1, traj[s, IX] - wsb[1])
+        put_row(g, r + 2, wsb[2] - traj[s, IY])
+        put_row(g, r + 3, traj[s, IY] - wsb[3])
+        put_row(g, r + 4, wsb[4] - traj[s, IZ])
+        put_row(g, r + 5, traj[s, IZ] - wsb[5])
+        r += 6
+
+
+def put_row(g, r, v):
+    """Row ``r`` (g <= 0) is ``v``. With SUM_ROWS (the search) it is not stored: a violated
+    row adds its value to the running sum in ``g[-1]`` (the search's scratch holds one slot
+    more than the rows), which sums the violated rows in row order as
+    :func:`add_violated` does, to the last bit, without storing and reading them again."""
+    if SUM_ROWS:
+        if v > 0.0:
+            g[g.shape[0] - 1] += v
+    else:
+        g[r] = v
 
 
 def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
@@ -291,7 +315,7 @@ def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
         hs = sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
         if SKIP_FAR_STEPS and carried - hs >= flags[1] + SKIP_SLACK_M:
             for _m in range(M if M > 0 else 1):
-                g[r] = -1.0
+                put_row(g, r, -1.0)
                 r += 1
             carried = carried - hs
             fresh = False
@@ -304,7 +328,7 @@ def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
             fresh = True
         if M == 0:  # the paper's rows: clearance at the samples only
             fw[1] = sdf_dispatch(kind, bx, by, bz, prm)
-            g[r] = select(on, flags[1] - fw[1], -1.0)
+            put_row(g, r, select(on, flags[1] - fw[1], -1.0))
             r += 1
             carried = fw[1]
         h = hs / (M if M > 0 else 1)
@@ -317,7 +341,7 @@ def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
         far = coarse >= flags[1] + COARSE_SLACK_M
         if lazy_branches and far:
             for _m in range(M):
-                g[r] = select(on, flags[1] - coarse, -1.0)
+                put_row(g, r, select(on, flags[1] - coarse, -1.0))
                 r += 1
         else:
             for m in range(1, M):
@@ -330,7 +354,8 @@ def obstacle_clearance_rows(kind, prm, flags, motion, traj, Ns, M, fw, g, r):
                     low = fmax(low, fw[m] + fmin(0.0, fw[m] - fw[m - 1]))
                 if m + 2 <= M:
                     low = fmax(low, fw[m + 1] + fmin(0.0, fw[m + 1] - fw[m + 2]))
-                g[r] = select(on, flags[1] - select(far, coarse, select(convex, low, lip)), -1.0)
+                low = select(far, coarse, select(convex, low, lip))
+                put_row(g, r, select(on, flags[1] - low, -1.0))
                 r += 1
         fw[0] = fw[M]  # (M = 0: fw[0] is not read)
         if M > 0:
@@ -445,10 +470,14 @@ def near_separation_rows(traj, nbp, nbf, Ns, order, xs, reach, r0, idx, val):
 def member_eval(z, pa):
     """Cost and violation of one population member (normalised coordinates), numba path.
 
-    ``pa`` is the tuple built by :meth:`swarmpc.framework.core.problem.MPCProblem.numba_args`.
+    ``pa`` is the tuple built by :meth:`swarmpc.framework.core.problem.MPCProblem.numba_args`;
+    its row scratch ``g`` holds the rows and, in its last slot, the search's running sum of
+    the violated rows (SUM_ROWS).
     """
     x0, ufix, free, ref, Np, Ns, Nm, M, wts, mp, oxy, oz, kinds, oc, ocm, ocv, nbp, nbf = pa[:18]
     tp, wsb, traj, g, fw, U, xw = pa[18:25]
+    last = g.shape[0] - 1
+    g[last] = 0.0
     decode(z, x0, ufix, free, Nm, mp, U, xw)
     jxy, jz = problem_kernel(
         U,
@@ -475,15 +504,16 @@ def member_eval(z, pa):
         fw,
     )
     if not SKIP_FAR_STEPS:
-        return jxy + jz, add_violated(g, 0, g.shape[0], 0.0)
-    # the same rows added in the same order, the separation block (which problem_kernel
-    # leaves unwritten here) from its violated rows only
+        return jxy + jz, add_violated(g, 0, last, 0.0)
+    # the same rows added in the same order: problem_kernel summed the violated rows up to
+    # the separation block into g[-1] (SUM_ROWS); then the separation block's violated rows,
+    # then the workspace rows
     r0 = pa[28]
-    viol = add_violated(g, 0, r0, 0.0)
     k = near_separation_rows(traj, nbp, nbf, Ns, pa[25], pa[26], pa[27], r0, pa[29], pa[30])
     for i in range(k):
-        viol += pa[30][i]
-    return jxy + jz, add_violated(g, r0 + nbp.shape[0] * (Ns - DELAY), g.shape[0], viol)
+        g[last] += pa[30][i]
+    workspace_rows(traj, wsb, Ns, g, r0 + nbp.shape[0] * (Ns - DELAY))
+    return jxy + jz, g[last]
 
 
 def add_violated(g, lo, hi, acc):

@@ -143,11 +143,18 @@ def numba_kernels(
         g["wrap_angle"] = specialise(_k.wrap_angle, "numba")
         g["safe_inv"] = specialise(_k.safe_inv, "numba")
         g["segment_separation"] = specialise(_k.segment_separation, "numba")
+        g["put_row"] = specialise(_k.put_row, "numba", inline="always")
         g["separation_row"] = specialise(_k.separation_row, "numba", g, inline="always")
         # the search's candidates skip the steps a carried bound already clears (kernel
         # SKIP_FAR_STEPS: the same cost and violation); evaluate() computes every row
-        g_search = {**g, "SKIP_FAR_STEPS": True}
+        # and sum their violated rows as they write them (SUM_ROWS: the same sum)
+        g_search = {**g, "SKIP_FAR_STEPS": True, "SUM_ROWS": True}
+        g_search["put_row"] = specialise(_k.put_row, "numba", {"SUM_ROWS": True}, inline="always")
         g_search["_first_at_least"] = specialise(_k._first_at_least, "numba", inline="always")
+        g["workspace_rows"] = specialise(_k.workspace_rows, "numba", g, inline="always")
+        g_search["workspace_rows"] = specialise(
+            _k.workspace_rows, "numba", g_search, inline="always"
+        )
         g["obstacle_clearance_rows"] = specialise(
             _k.obstacle_clearance_rows, "numba", g, inline="always"
         )
@@ -165,7 +172,11 @@ def numba_kernels(
             "decode": dec,
             "add_violated": specialise(_k.add_violated, "numba", inline="always"),
         }
-        search = {"problem_kernel": kern_search, "near_separation_rows": near}
+        search = {
+            "problem_kernel": kern_search,
+            "near_separation_rows": near,
+            "workspace_rows": g_search["workspace_rows"],
+        }
         mev = specialise(
             _k.member_eval, "numba", {**common, **search, "SKIP_FAR_STEPS": True}, inline="always"
         )
@@ -408,7 +419,7 @@ class MPCProblem:
                 ref,
                 *rest,
                 np.zeros((self.safety_horizon + 1, self.n_x)),
-                np.zeros(self.n_rows),
+                np.zeros(self.n_rows + 1),  # the rows, and the search's sum (kernel SUM_ROWS)
                 np.zeros(max(self.substeps, 1) + 1),
                 np.zeros((self.control_horizon, self.n_u)),
                 np.zeros(self.n_x),
@@ -734,6 +745,7 @@ def symbolic_problem(problem: MPCProblem, *, traced_blocks: bool = True) -> Symb
     g_ns["safe_inv"] = specialise(_k.safe_inv, "casadi")
     g_ns["segment_separation"] = specialise(_k.segment_separation, "casadi")
     g_ns["separation_row"] = specialise(_k.separation_row, "casadi", g_ns)
+    g_ns["workspace_rows"] = specialise(_k.workspace_rows, "casadi", g_ns)
     g_ns["obstacle_clearance_rows"] = (
         _traced_clearance_rows(model_cls, problem.kind_table, g_ns)
         if traced_blocks
