@@ -409,10 +409,8 @@ def encode(U, x0, free, Nm, mp, z, xw):
             xw[i] = nxt[i]
 
 
-def _first_at_least(a, v):
-    """Index of the first entry of the ascending array ``a`` that is >= v (len(a) if none)."""
-    lo = 0
-    hi = a.shape[0]
+def _first_at_least(a, lo, hi, v):
+    """Index of the first entry of the ascending ``a[lo:hi]`` that is >= v (hi if none)."""
     while lo < hi:
         mid = (lo + hi) // 2
         if a[mid] < v:
@@ -422,22 +420,25 @@ def _first_at_least(a, v):
     return lo
 
 
-def near_separation_rows(traj, nbp, nbf, Ns, order, xs, reach, r0, idx, val):
+def near_separation_rows(traj, nbp, nbf, Ns, order, xs, start, y0, w, reach, r0, idx, val):
     """The search's separation rows (``SKIP_FAR_STEPS``): the violated rows of the block
     that starts at row ``r0`` of :func:`problem_kernel`'s layout (neighbour j, step s at
     ``r0 + j (Ns - DELAY) + s - DELAY``), as row indices ``idx[:k]`` in ascending order and
-    their values ``val[:k]``; returns k. Only the neighbours whose x at step s lies within
-    ``reach[s]`` + this step's length of the UAV's x, and whose y and z lie as close, are
-    evaluated (:func:`separation_row`).
+    their values ``val[:k]``; returns k. Only the neighbours whose x, y and z at step s lie
+    within ``reach[s]`` + this step's length of the UAV's are evaluated
+    (:func:`separation_row`).
 
     Exact: over the step the relative position moves by at most the two steps' lengths, so a
     neighbour farther on any axis than the largest required separation + both lengths (+
     SKIP_SLACK_M; ``reach[s]`` holds all but this UAV's own length) keeps its row below
-    zero. ``order`` (Ns + 1, n_nb) sorts the neighbours by x at each step, ``xs`` holds those
-    x (:meth:`swarmpc.framework.core.problem.MPCProblem.numba_args`).
+    zero. The index (:meth:`swarmpc.framework.core.problem.MPCProblem.numba_args`) cuts
+    each step's plane into strips of y of width ``w`` from ``y0[s]`` and sorts the
+    neighbours by strip, then x: ``order`` (Ns + 1, n_nb) the neighbours, ``xs`` their x,
+    ``start`` (Ns + 1, n_strips + 1) where each strip begins; only the strips that reach
+    within the radius in y are searched, by x.
     """
-    n = nbp.shape[0]
     ns = Ns - DELAY
+    n_strips = start.shape[1] - 1
     k = 0
     for s in range(DELAY, Ns):
         dx = traj[s + 1, IX] - traj[s, IX]
@@ -445,25 +446,33 @@ def near_separation_rows(traj, nbp, nbf, Ns, order, xs, reach, r0, idx, val):
         dz = traj[s + 1, IZ] - traj[s, IZ]
         rad = reach[s] + sqrt(dx * dx + dy * dy + dz * dz + NORM_EPS2)
         px = traj[s, IX]
-        t = _first_at_least(xs[s], px - rad)
-        while t < n and xs[s, t] <= px + rad:
-            j = order[s, t]
-            t += 1
-            if fabs(traj[s, IY] - nbp[j, 3 * s + 1]) > rad:
-                continue
-            if fabs(traj[s, IZ] - nbp[j, 3 * s + 2]) > rad:
-                continue
-            row = separation_row(traj, nbp, nbf, j, s)
-            if row > 0.0:  # insert in index order (the order every-row summation adds in)
-                at = r0 + j * ns + s - DELAY
-                i = k
-                while i > 0 and idx[i - 1] > at:
-                    idx[i] = idx[i - 1]
-                    val[i] = val[i - 1]
-                    i -= 1
-                idx[i] = at
-                val[i] = row
-                k += 1
+        py = traj[s, IY]
+        k_lo = 0.0
+        k_hi = 0.0
+        if n_strips > 1:
+            k_lo = fmax(floor((py - rad - y0[s]) / w), 0.0)
+            k_hi = fmin(floor((py + rad - y0[s]) / w), n_strips - 1.0)
+        for strip in range(int(k_lo), int(k_hi) + 1):
+            hi = start[s, strip + 1]
+            t = _first_at_least(xs[s], start[s, strip], hi, px - rad)
+            while t < hi and xs[s, t] <= px + rad:
+                j = order[s, t]
+                t += 1
+                if fabs(py - nbp[j, 3 * s + 1]) > rad:
+                    continue
+                if fabs(traj[s, IZ] - nbp[j, 3 * s + 2]) > rad:
+                    continue
+                row = separation_row(traj, nbp, nbf, j, s)
+                if row > 0.0:  # insert in index order (the order every-row summation adds in)
+                    at = r0 + j * ns + s - DELAY
+                    i = k
+                    while i > 0 and idx[i - 1] > at:
+                        idx[i] = idx[i - 1]
+                        val[i] = val[i - 1]
+                        i -= 1
+                    idx[i] = at
+                    val[i] = row
+                    k += 1
     return k
 
 
@@ -508,10 +517,10 @@ def member_eval(z, pa):
     # the same rows added in the same order: problem_kernel summed the violated rows up to
     # the separation block into g[-1] (SUM_ROWS); then the separation block's violated rows,
     # then the workspace rows
-    r0 = pa[28]
-    k = near_separation_rows(traj, nbp, nbf, Ns, pa[25], pa[26], pa[27], r0, pa[29], pa[30])
+    order, xs, start, y0, w, reach, r0, idx, val = pa[25:34]
+    k = near_separation_rows(traj, nbp, nbf, Ns, order, xs, start, y0, w, reach, r0, idx, val)
     for i in range(k):
-        g[last] += pa[30][i]
+        g[last] += val[i]
     workspace_rows(traj, wsb, Ns, g, r0 + nbp.shape[0] * (Ns - DELAY))
     return jxy + jz, g[last]
 
