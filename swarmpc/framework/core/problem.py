@@ -459,12 +459,16 @@ class MPCProblem:
         order = np.lexsort((x, strip), axis=1) if n else np.zeros((ns + 1, 0), dtype=np.int64)
         xs = np.take_along_axis(x, order, axis=1)
         ks = np.take_along_axis(strip, order, axis=1)
-        start = np.stack(
-            [np.searchsorted(ks[s], np.arange(n_strips + 1)) for s in range(ns + 1)]
-        ).astype(np.int64)
-        groups = self.row_groups()
-        first = int(np.argmax(groups == 1)) if n else 0
-        block = int(np.sum(groups == 1))
+        # start[s, k]: how many of step s's plans lie in the strips before k
+        flat = (ks + np.arange(ns + 1)[:, None] * n_strips).ravel()
+        counts = np.bincount(flat, minlength=(ns + 1) * n_strips).reshape(ns + 1, n_strips)
+        start = np.zeros((ns + 1, n_strips + 1), dtype=np.int64)
+        start[:, 1:] = np.cumsum(counts, axis=1)
+        # the separation block's first row and length (the layout of problem_kernel)
+        steps = max(ns - self.model.position_delay_steps, 0)
+        first = ns * self.model.n_constraint_rows
+        first += len(self.clearance_kinds) * max(self.substeps, 1) * steps
+        block = n * steps
         scratch = (np.zeros(block, dtype=np.int64), np.zeros(block))
         return (
             np.ascontiguousarray(order, dtype=np.int64),
