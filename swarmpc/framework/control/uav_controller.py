@@ -889,7 +889,7 @@ class UAVController:
         nom = self._nominal(x0, warm, ns)
         nbs, flags = [], []
         if plans:  # all plans at once (n, N_s + 1, 3): the same tests as plan by plan
-            Q = np.stack([_extend(q, ns) for q, _, _ in plans])
+            Q = _extend_all([q for q, _, _ in plans], ns)
             extra = np.array([e for _, e, _ in plans], dtype=float)
             dist = np.linalg.norm(Q - p0, axis=2)
             hop = np.zeros(dist.shape)
@@ -999,11 +999,21 @@ def max_step_displacement(model: MotionModel, dt: float) -> float:
     return float(dt * model.max_speed())
 
 
+def _extend_all(qs: Sequence[np.ndarray], horizon: int) -> np.ndarray:
+    """Neighbours' planned positions (each (m_i, 3)) brought to ``horizon + 1`` samples,
+    shape (n, horizon + 1, 3): cut, or extended at the last planned velocity
+    (constant-velocity extrapolation). Plans of one length are extended all at once."""
+    if len({len(q) for q in qs}) == 1:
+        return _extend(np.stack(qs), horizon)
+    return np.stack([_extend(q[None], horizon)[0] for q in qs])
+
+
 def _extend(q: np.ndarray, horizon: int) -> np.ndarray:
-    """A neighbour's planned positions (m, 3) brought to ``horizon + 1`` samples: cut, or
-    extended at the last planned velocity (constant-velocity extrapolation)."""
-    if len(q) >= horizon + 1:
-        return q[: horizon + 1]
-    vel = q[-1] - q[-2] if len(q) >= 2 else np.zeros(3)
-    extra = q[-1] + vel * np.arange(1, horizon + 2 - len(q))[:, None]
-    return np.vstack([q, extra])
+    """Planned positions (n, m, 3) brought to ``horizon + 1`` samples (see
+    :func:`_extend_all`)."""
+    m = q.shape[1]
+    if m >= horizon + 1:
+        return q[:, : horizon + 1]
+    vel = q[:, -1] - q[:, -2] if m >= 2 else np.zeros((len(q), 3))
+    extra = q[:, -1:] + vel[:, None, :] * np.arange(1, horizon + 2 - m)[None, :, None]
+    return np.concatenate([q, extra], axis=1)
