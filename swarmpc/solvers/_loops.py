@@ -228,7 +228,11 @@ def pio_family_loop(
 
 
 def pso_loop(pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):
-    """Global-best PSO (ref. 56 as configured by Table 8) in [0, 1]^M with Deb's rules."""
+    """Global-best PSO (ref. 56 as configured by Table 8) in [0, 1]^M with Deb's rules.
+
+    Round 0 evaluates the initial swarm, rounds 1 .. ``iters`` move it; one evaluation site
+    (``member_eval`` is inlined there: one copy of the problem kernel to compile).
+    """
     np.random.seed(seed)
     n, m = pop0.shape
     X = pop0.copy()
@@ -242,37 +246,31 @@ def pso_loop(pa, pop0, seed, iters, inertia, c1, c2, vmax, tol):
     ff = np.zeros(m)
     has_ff = False
     nfev = 0
-    for i in range(n):
-        c, v = member_eval(X[i], pa)
-        nfev += 1
-        PC[i] = c
-        PV[i] = v
-        if not has_ff and v <= tol:
-            ff[:] = X[i]
-            has_ff = True
-        if _better(c, v, bc, bv, tol):
-            bc = c
-            bv = v
-            best[:] = X[i]
     gb = np.zeros(m)
-    for _t in range(iters):
+    for t in range(iters + 1):
         gb[:] = best
         for i in range(n):
-            for d in range(m):
-                r1 = np.random.random()
-                r2 = np.random.random()
-                vel = (
-                    inertia * V[i, d] + c1 * r1 * (P[i, d] - X[i, d]) + c2 * r2 * (gb[d] - X[i, d])
-                )
-                if vel > vmax:
-                    vel = vmax
-                elif vel < -vmax:
-                    vel = -vmax
-                V[i, d] = vel
-                X[i, d] = _clip01(X[i, d] + vel)
+            if t > 0:
+                for d in range(m):
+                    r1 = np.random.random()
+                    r2 = np.random.random()
+                    vel = (
+                        inertia * V[i, d]
+                        + c1 * r1 * (P[i, d] - X[i, d])
+                        + c2 * r2 * (gb[d] - X[i, d])
+                    )
+                    if vel > vmax:
+                        vel = vmax
+                    elif vel < -vmax:
+                        vel = -vmax
+                    V[i, d] = vel
+                    X[i, d] = _clip01(X[i, d] + vel)
             c, v = member_eval(X[i], pa)
             nfev += 1
-            if _better(c, v, PC[i], PV[i], tol):
+            if t == 0:  # the personal best starts at the initial position
+                PC[i] = c
+                PV[i] = v
+            elif _better(c, v, PC[i], PV[i], tol):
                 PC[i] = c
                 PV[i] = v
                 P[i] = X[i]
