@@ -41,6 +41,7 @@ def make_problem(
     substeps=4,
     required=2.0,
     swarm=0,
+    swarm_spread=60.0,
 ):
     x0 = np.array([0.0, 0.0, 10.0, np.radians(90) + rng.normal(0, 0.2), 12.0, rng.normal()])
     ref = np.column_stack(
@@ -60,9 +61,10 @@ def make_problem(
         ns = max(horizon, safety_horizon or 0)
         kw["neighbours"] = rng.normal(0, 4, (2, ns + 1, 3)) + np.array([10.0, 3.0, 12.0])
         kw["neighbour_flags"] = np.array([[1.0, 1.0, 4.0], [1.0, 1.0, 3.0]])
-    if swarm:  # neighbours flying past over +-60 m, terms on for a few
+    if swarm:  # neighbours flying past over +-swarm_spread m, terms on for a few
         ns = max(horizon, safety_horizon or 0)
-        start = rng.uniform(-60, 60, (swarm, 1, 3)) * [1.0, 1.0, 0.1] + [10.0, 0.0, 12.0]
+        start = rng.uniform(-swarm_spread, swarm_spread, (swarm, 1, 3)) * [1.0, 1.0, 0.1]
+        start += [10.0, 0.0, 12.0]
         vel = rng.normal(0, 4, (swarm, 1, 3)) * [1.0, 1.0, 0.2] + [0.0, 5.0, 0.0]
         kw["neighbours"] = start + vel * np.arange(ns + 1)[None, :, None]
         kw["neighbour_flags"] = np.column_stack(
@@ -283,21 +285,31 @@ SKIP_CASES = (
     "uav_terms",
     "everything",
     "swarm",
+    "swarm_close",
 )
-CASES_SKIP = {**CASES, "swarm": {"swarm": 40, "clear": True, "safety_horizon": 12}}
+CASES_SKIP = {
+    **CASES,
+    "swarm": {"swarm": 40, "clear": True, "safety_horizon": 12},
+    # neighbours within +-15 m: separation rows broken in several strips of y
+    "swarm_close": {"swarm": 40, "swarm_spread": 15.0, "safety_horizon": 12},
+}
 
 
 @pytest.mark.parametrize("case", SKIP_CASES)
 def test_search_skipping_far_steps_scores_candidates_exactly_like_every_row(case):
     """The population search's evaluator skips the obstacle steps a carried lower bound of
-    the signed distance already clears and the separation rows of neighbours far in x
-    (kernel SKIP_FAR_STEPS); its cost and violation are bit for bit those of the evaluator
-    over every row, on held and violating candidates."""
+    the signed distance already clears and the separation rows of neighbours far on an axis
+    (kernel SKIP_FAR_STEPS; the plans indexed by strips of y, then x), and sums the violated
+    rows as it computes them (SUM_ROWS); its cost and violation are bit for bit those of the
+    evaluator over every row, on held and violating candidates (with swarm_close, many
+    separation rows broken in several strips)."""
     rng = np.random.default_rng(5)
-    n_violating = 0
+    n_violating = n_separation = 0
     for required in (0.5, 2.0, 20.0, 45.0):
         kw = {k: v for k, v in CASES_SKIP[case].items() if k != "required"}
         p = make_problem(rng, **kw, required=required)
+        if case.startswith("swarm"):  # the neighbour index cuts the plane into strips of y
+            assert p._neighbour_index()[2].shape[1] - 1 >= 3
         ker = p.kernels
         pa = p.numba_args()
         for _ in range(60):
@@ -309,7 +321,11 @@ def test_search_skipping_far_steps_scores_candidates_exactly_like_every_row(case
             assert c == pytest.approx(ev.cost, rel=1e-12)
             assert v == pytest.approx(ev.violation, rel=1e-12, abs=1e-12)
             n_violating += v > 0.0
+            broken = ev.rows[p.row_groups() == 1] > 0.0
+            n_separation += int(broken.sum())
     assert n_violating > 20
+    if case == "swarm_close":
+        assert n_separation > 100
 
 
 def test_skipped_steps_are_steps_whose_rows_all_hold():

@@ -121,6 +121,13 @@ def check_array(value: Any, name: str, shape: Sequence[int | None], expected: st
         (a ValueError) "states: must have shape (n_uav, 6), got (6, 5)", "states[2]: contains
         NaN", or "state: contains inf (component 4)".
     """
+    arr = _as_array(value, name, shape, expected)
+    _check_finite(arr, name)
+    return arr
+
+
+def _as_array(value: Any, name: str, shape: Sequence[int | None], expected: str) -> np.ndarray:
+    """:func:`check_array` without the finiteness check."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -132,7 +139,6 @@ def check_array(value: Any, name: str, shape: Sequence[int | None], expected: st
     )
     if not ok:
         raise ConfigurationError(f"must have shape {expected}, got {tuple(arr.shape)}", name)
-    _check_finite(arr, name)
     return arr
 
 
@@ -148,6 +154,8 @@ def _check_finite(arr: np.ndarray, name: str) -> None:
 
 
 def _check_index(value: Any, name: str, minimum: int) -> int:
+    if type(value) is int and value >= minimum:  # the common case, without the ABC checks
+        return value
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise ConfigurationError(f"must be an integer >= {minimum}, got {value!r}", name)
     return int(value)
@@ -423,6 +431,7 @@ class UAVController:
         avoid: the higher-priority ones, highest first (terms and rows, eqs. 19-20), then,
         with ``mpc.lower_priority_rows``, the lower-priority ones (hard rows only)."""
         kept: list[tuple[int, int, np.ndarray, float]] = []
+        given: list[np.ndarray] = []  # every plan's positions, checked finite at once below
         seen: set[int] = set()
         ranks: dict[int, int] = {}  # rank -> index in neighbours
         for j, nb in enumerate(neighbours):
@@ -447,7 +456,8 @@ class UAVController:
                     f"{name}.priority",
                 )
             ranks[rank] = j
-            q = check_array(nb.positions, f"{name}.positions", (None, 3), "(m, 3)")
+            q = _as_array(nb.positions, f"{name}.positions", (None, 3), "(m, 3)")
+            given.append(q)
             if len(q) == 0:
                 raise ConfigurationError(
                     "must have shape (m, 3) with m >= 1, got (0, 3)", f"{name}.positions"
@@ -462,7 +472,7 @@ class UAVController:
                     )
                 q = q[lag:]
             margin = nb.margin
-            if (
+            if not (type(margin) is float and 0.0 <= margin < math.inf) and (
                 isinstance(margin, bool)
                 or not isinstance(margin, numbers.Real)
                 or not (np.isfinite(margin) and margin >= 0)
@@ -472,6 +482,9 @@ class UAVController:
                 )
             if rank < priority or self.settings.lower_priority_rows:
                 kept.append((rank, uid, q, float(margin)))
+        if given and not np.isfinite(np.concatenate(given)).all():
+            for j, q in enumerate(given):  # the first plan with a NaN or inf names itself
+                _check_finite(q, f"neighbours[{j}].positions")
         kept.sort(key=lambda t: (t[0], t[1]))
         return [(q, m, rank > priority) for rank, _, q, m in kept]
 

@@ -450,6 +450,7 @@ class MPCProblem:
             hop = np.linalg.norm(np.diff(q, axis=1), axis=2)  # (n_nb, N_s)
             reach[:ns] = float(np.max(self.nbf[:, 2])) + hop.max(axis=0) + _k.SKIP_SLACK_M
         # one strip (a search by x alone) for few neighbours: cheaper than three searches
+        # (at least 1 m: a width, never zero)
         w = max(float(reach.max()), 1.0) if n >= STRIPS_FROM_NEIGHBOURS else np.inf
         x = q[:, :, 0].T  # (N_s + 1, n_nb)
         y = q[:, :, 1].T
