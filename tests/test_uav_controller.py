@@ -237,6 +237,23 @@ def test_short_plan_extrapolated_at_constant_velocity(one_uav):
     np.testing.assert_allclose(got, expected, atol=1e-12)
 
 
+def test_plans_of_different_lengths_are_each_extended_as_if_alone(one_uav):
+    # a swarm passes plans of two lengths (this step's and the previous step's); given
+    # together, each is cut or extrapolated exactly as when it is the only plan
+    sc, x, ref, near = one_uav
+    moving = near[:2] + np.array([[-6.0, 0.0, 0.0], [-6.0, 7.0, 0.0]])
+    plans = [
+        NeighbourPlan(0, near, 1),
+        NeighbourPlan(2, moving, 2),
+        NeighbourPlan(3, near[:1] + [0.0, 4.0, 0.0], 3),
+    ]
+    _, together = solve_recording(sc, x, ref, plans, priority=4)
+    assert len(together[0]) == 3
+    for j, nb in enumerate(plans):
+        _, alone = solve_recording(sc, x, ref, [dataclasses.replace(nb, priority=1)], 4)
+        np.testing.assert_array_equal(together[0][j], alone[0][0])
+
+
 # --- input validation ------------------------------------------------------------------------
 
 

@@ -246,10 +246,12 @@ class SwarmController:
             wave[i] = 1 + max((wave[j] for j in deps[i]), default=-1)
         records: list[UAVRecord | None] = [None] * n
         plans: dict[int, NeighbourPlan] = {}
+        # restamped with this step's ranks once per plan, not once per receiver
+        restamped = {j: dataclasses.replace(p, priority=ranks[j]) for j, p in last.items()}
 
         def solve(i: int) -> UAVRecord:
             nbs = [plans[j] for j in deps[i]]
-            nbs += [dataclasses.replace(last[j], priority=ranks[j]) for j in below[i] if j in last]
+            nbs += [restamped[j] for j in below[i] if j in restamped]
             return ctrls[i].step(k, states[i], reference[i], nbs, priority=ranks[i])
 
         for w in range(max(wave.values(), default=-1) + 1):
@@ -287,11 +289,15 @@ class SwarmController:
         lower = self.settings.lower_priority_rows
         # each plan's one-step margin, once per step (it does not depend on the receiver)
         margins = {j: rule.margin(p.positions, k - int(p.k)) for j, p in last.items()}  # type: ignore[union-attr, arg-type]
+        # each plan as a higher-priority receiver gets it (with its margin) and as a
+        # lower-priority one does (hard rows only, 2 R^p), built once per step
+        above = {
+            j: dataclasses.replace(p, priority=ranks[j], margin=margins[j]) for j, p in last.items()
+        }
+        plain = {j: dataclasses.replace(p, priority=ranks[j], margin=0.0) for j, p in last.items()}
 
         def received(j: int, rank: int) -> NeighbourPlan:
-            # a lower-priority plan: hard rows only, 2 R^p
-            margin = margins[j] if ranks[j] < rank else 0.0
-            return dataclasses.replace(last[j], priority=ranks[j], margin=margin)
+            return above[j] if ranks[j] < rank else plain[j]
 
         def solve(i: int) -> UAVRecord:
             near = [j for j in deps[i] + (below[i] if lower else []) if j in last]

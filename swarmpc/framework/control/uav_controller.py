@@ -274,6 +274,13 @@ class UAVController:
             else np.zeros((0, Obstacle.PARAM_WIDTH))
         )
         self._obs_kinds = [self.kind_table.index(type(o)) for o in self.obstacles]
+        #: per obstacle: its velocity (m/s) (3,), the distance it moves per sample (m) and
+        #: whether it is convex (constants of a run, read at every step by the cull)
+        self._obs_motion = [
+            (v, float(np.linalg.norm(v)) * self.dt, 1.0 if getattr(o, "convex", False) else 0.0)
+            for o in self.obstacles
+            for v in (o.velocity,)
+        ]
         s = settings
         self.weights = cost_weights(s, type(model))
         self.term_params = np.array(
@@ -864,9 +871,11 @@ class UAVController:
         # would all be negative: same cost, same violation); a moving obstacle closes in by
         # at most |v| dt per sample more
         clear_idx, clear_flags, motion = [], [], []
-        for j, o in enumerate(self.obstacles):
+        for j, (o, (vel, per_step, convex)) in enumerate(
+            zip(self.obstacles, self._obs_motion, strict=True)
+        ):
             sd = float(o.signed_distance_at(p0, t))
-            closing = self.step_reach + float(np.linalg.norm(o.velocity)) * self.dt
+            closing = self.step_reach + per_step
             if sd > (ns + 1) * closing + rp:
                 continue
             # no growth: the clearance measured at k, less the bias of the regularised norms
@@ -879,8 +888,8 @@ class UAVController:
                 else min(rp, max(sd - NORM_BIAS_M, s.intrusion_floor))
             )
             clear_idx.append(j)
-            clear_flags.append((1.0, margin, 1.0 if getattr(o, "convex", False) else 0.0))
-            motion.append((*o.displacement(t), *(o.velocity * self.dt)))
+            clear_flags.append((1.0, margin, convex))
+            motion.append((*o.displacement(t), *(vel * self.dt)))
         ws = self._workspace_bounds(p0)
         xy, xy_drift, zt, z_drift = [], [], [], []  # active terms, their motion per step
         for o, a in zip(self.obstacles, acts, strict=True):
@@ -900,8 +909,8 @@ class UAVController:
         # every s can neither bring a separation row above zero nor switch its terms on;
         # culling it leaves cost and violation unchanged
         nom = self._nominal(x0, warm, ns)
-        nbs, flags = [], []
-        if plans:  # all plans at once (n, N_s + 1, 3): the same tests as plan by plan
+        nb = nbf = None
+        if plans:  # all plans at once (n, N_s + 1, 3)
             Q = _extend_all([q for q, _, _ in plans], ns)
             extra = np.array([e for _, e, _ in plans], dtype=float)
             dist = np.linalg.norm(Q - p0, axis=2)
@@ -909,16 +918,17 @@ class UAVController:
             hop[:, :-1] = np.linalg.norm(np.diff(Q, axis=1), axis=2)
             slack = self.step_reach * (np.arange(ns + 1) + 1) + hop + self.interaction_distance
             kept = np.flatnonzero(~np.all(dist > slack + extra[:, None], axis=1))
-            gap = np.linalg.norm(nom[None, : horizon + 1] - Q[kept, : horizon + 1], axis=2)
-            for i, d_pred in zip(kept, np.min(gap, axis=1), strict=True):
-                rows_only = plans[i][2]
-                d_now = float(dist[i, 0])
-                near = d_now < s.uav_activation or float(d_pred) < s.uav_activation
-                term = not rows_only and near
-                need = 2 * rp + float(extra[i])
-                sep = need if s.intrusion_rule == "strict" else min(need, d_now)
-                nbs.append(Q[i])
-                flags.append((1.0 if term else 0.0, 1.0, sep))
+            if len(kept):
+                gap = np.linalg.norm(nom[None, : horizon + 1] - Q[kept, : horizon + 1], axis=2)
+                rows_only = np.array([plans[i][2] for i in kept], dtype=bool)
+                d_now = dist[kept, 0]
+                near = (d_now < s.uav_activation) | (np.min(gap, axis=1) < s.uav_activation)
+                need = 2 * rp + extra[kept]
+                nb = Q[kept]
+                nbf = np.empty((len(kept), 3))
+                nbf[:, 0] = ~rows_only & near  # the terms of eqs. 19-20 on
+                nbf[:, 1] = 1.0
+                nbf[:, 2] = need if s.intrusion_rule == "strict" else np.minimum(need, d_now)
         return {
             "x0": x0,
             "ref": ref,
@@ -933,8 +943,8 @@ class UAVController:
             "z_drift": np.array(z_drift) if z_drift else None,
             "xy": np.array(xy) if xy else None,
             "z": np.array(zt) if zt else None,
-            "nb": np.array(nbs) if nbs else None,
-            "nbf": np.array(flags) if flags else None,
+            "nb": nb,
+            "nbf": nbf,
         }
 
     def _workspace_bounds(self, p0: np.ndarray) -> np.ndarray:
@@ -1015,10 +1025,18 @@ def max_step_displacement(model: MotionModel, dt: float) -> float:
 def _extend_all(qs: Sequence[np.ndarray], horizon: int) -> np.ndarray:
     """Neighbours' planned positions (each (m_i, 3)) brought to ``horizon + 1`` samples,
     shape (n, horizon + 1, 3): cut, or extended at the last planned velocity
-    (constant-velocity extrapolation). Plans of one length are extended all at once."""
-    if len({len(q) for q in qs}) == 1:
+    (constant-velocity extrapolation). Plans of one length are extended all at once (a
+    swarm's plans have one or two lengths: this step's and the previous step's)."""
+    lengths = [len(q) for q in qs]
+    if len(set(lengths)) == 1:
         return _extend(np.stack(qs), horizon)
-    return np.stack([_extend(q[None], horizon)[0] for q in qs])
+    out = np.empty((len(qs), horizon + 1, 3))
+    by_length: dict[int, list[int]] = {}
+    for i, m in enumerate(lengths):
+        by_length.setdefault(m, []).append(i)
+    for idx in by_length.values():
+        out[idx] = _extend(np.stack([qs[i] for i in idx]), horizon)
+    return out
 
 
 def _extend(q: np.ndarray, horizon: int) -> np.ndarray:
