@@ -103,6 +103,27 @@ as they are):
 - ``ring_24``: 24 UAVs in a 40 m ring through sparse trees and a head-on sphere.
 - ``diagonal_mover``: an unlimited 6 m cell crosses the track diagonally from ahead-right.
 
+Sixth round (dead ends, openings too small to use, slow traffic inside the formation, many
+movers at once; flown once as they are):
+
+- ``dead_end``: a wall across the whole workspace (x in [-120, 120] m) up to the 40 m ceiling,
+  without an opening: the reference runs into it and the swarm, which cannot stop, must turn
+  back inside the workspace.
+- ``sieve``: four 3 m x 3 m windows on the track (a UAV with its protection radius needs
+  4 m) and, in a second wall touching the first, one 16 m x 14 m window 30-46 m to the east.
+- ``v_walls``: two thin walls converging in a V to a 9 m gap on the track; a column for the
+  gap.
+- ``mixed_yawed_12``: 12 UAVs in a 3 x 4 grid through yawed buildings, floating spheres,
+  domes and trees of every kind at once.
+- ``convoy``: a 6 m sphere on the track at the flight level flying north at 7 m/s, 30 m
+  ahead of the hexagon's centre at 8 m/s (overtaken at 1 m/s: beside the UAVs for ~20 s).
+- ``eight_movers``: eight spheres (4-8 m) from eight directions at 3-7 m/s, each timed to
+  cross the track where the hexagon is, between 8 s and 29 s.
+- ``staircase``: three buildings on the track, 10, 20 and 30 m tall, under a 45 m ceiling
+  (the leap rule three times).
+- ``near_wall_start``: a column starts 30 m before a wall whose only window is 6 m to the
+  side of the track (3.75 s to the wall).
+
 Every course starts with every UAV clear of every obstacle's protection zone and is passable
 with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
 """
@@ -660,6 +681,7 @@ def third_round() -> dict[str, dict[str, Any]]:
     out.update(confined())
     out.update(fourth_round())
     out.update(fifth_round())
+    out.update(sixth_round())
     return out
 
 
@@ -1121,6 +1143,174 @@ def fifth_round() -> dict[str, dict[str, Any]]:
             }
         ],  # fmt: skip
         seed=92,
+    )
+    return out
+
+
+def sixth_round() -> dict[str, dict[str, Any]]:
+    """The sixth round (see the module docstring)."""
+    out = {}
+    out["dead_end"] = course(
+        "dead-end",
+        "hexagon; a wall across the whole workspace up to the ceiling, no opening: the swarm "
+        "must turn back",
+        50.0,
+        HEXAGON,
+        [
+            {
+                "kind": "wall",
+                "name": "dead end",
+                "x0_m": -120.0,
+                "y0_m": 180.0,
+                "x1_m": 120.0,
+                "y1_m": 180.0,
+                "thickness_m": 1.0,
+                "z_min_m": 0.0,
+                "z_max_m": 40.0,
+                "openings": [],
+            }
+        ],  # fmt: skip
+        seed=101,
+        workspace={"x_min_m": -120.0, "x_max_m": 120.0, "z_max_m": 40.0},
+    )
+    # a wall of two touching parts at y = 150 m: the west part (x = -60 ... 20) has four 3 m
+    # windows at x = -8 ... 7 (1 m of wall between them), the east part (x = 20 ... 60) the
+    # passable 16 m window at x = 30 ... 46
+    small = [
+        {"start_m": 52.0 + 4.0 * i, "end_m": 55.0 + 4.0 * i, "z_min_m": 13.5, "z_max_m": 16.5}
+        for i in range(4)
+    ]
+    part = {"kind": "wall", "y0_m": 150.0, "y1_m": 150.0, "thickness_m": 1.0, "z_min_m": 0.0,
+            "z_max_m": 35.0}  # fmt: skip
+    out["sieve"] = course(
+        "sieve",
+        "hexagon -> column -> hexagon; four 3 m windows on the track (too small for a UAV "
+        "with its protection radius) and one 16 m window 30 m to the east",
+        45.0,
+        HEXAGON,
+        [
+            {**part, "name": "sieve west", "x0_m": -60.0, "x1_m": 20.0, "openings": small},
+            {
+                **part,
+                "name": "sieve east",
+                "x0_m": 20.0,
+                "x1_m": 60.0,
+                "openings": [{"start_m": 10.0, "end_m": 26.0, "z_min_m": 8.0, "z_max_m": 22.0}],
+            },
+        ],  # fmt: skip
+        seed=102,
+        phases=column_phases(5.0, 36.0, 45.0),
+        workspace={"z_max_m": 38.0},
+    )
+    out["v_walls"] = course(
+        "v-walls",
+        "hexagon -> column -> hexagon; two thin walls converge in a V to a 9 m gap on the track",
+        40.0,
+        HEXAGON,
+        [
+            {
+                "kind": "wall",
+                "name": "west arm",
+                "x0_m": -80.0,
+                "y0_m": 110.0,
+                "x1_m": -4.5,
+                "y1_m": 190.0,
+                "thickness_m": 0.5,
+                "z_min_m": 0.0,
+                "z_max_m": 30.0,
+                "openings": [],
+            },
+            {
+                "kind": "wall",
+                "name": "east arm",
+                "x0_m": 80.0,
+                "y0_m": 110.0,
+                "x1_m": 4.5,
+                "y1_m": 190.0,
+                "thickness_m": 0.5,
+                "z_min_m": 0.0,
+                "z_max_m": 30.0,
+                "openings": [],
+            },
+        ],  # fmt: skip
+        seed=103,
+        phases=column_phases(4.0, 32.0, 40.0),
+        workspace={"z_max_m": 34.0},
+    )
+    out["mixed_yawed_12"] = course(
+        "mixed-yawed-12",
+        "12 UAVs in a 3 x 4 grid through yawed buildings, floating spheres, domes and trees",
+        40.0,
+        grid(3, 4, 8.0),
+        [
+            box("block a", -28.0, 80.0, 8.0, 5.0, 30.0, 25.0),
+            box("block b", 30.0, 120.0, 6.0, 10.0, 22.0, -35.0),
+            sphere("float a", (4.0, 140.0, 18.0), 6.0),
+            tree("tree a", -8.0, 105.0, 2.5, INF),
+            {
+                "kind": "hemisphere",
+                "name": "dome a",
+                "x_m": -18.0,
+                "y_m": 175.0,
+                "z_m": 0.0,
+                "radius_m": 11.0,
+            },
+            box("block c", 14.0, 205.0, 5.0, 5.0, 40.0, 45.0),
+            sphere("float b", (-10.0, 235.0, 12.0), 5.0),
+            tree("tree b", 32.0, 250.0, 3.0, 25.0),
+        ],  # fmt: skip
+        seed=104,
+        workspace={"z_max_m": 45.0},
+    )
+    out["convoy"] = course(
+        "convoy",
+        "hexagon; a 6 m sphere on the track at the flight level flies north at 7 m/s, 30 m "
+        "ahead (overtaken at 1 m/s)",
+        60.0,
+        HEXAGON,
+        [sphere("convoy", (0.0, 30.0, 15.0), 6.0, (0.0, 7.0, 0.0))],
+        seed=105,
+    )
+    movers = []
+    for i in range(8):
+        t = 8.0 + 3.0 * i  # on the track (x = 0, y = 8 t) at t
+        ang = math.radians(22.5 + 45.0 * i)  # where it comes from, clockwise from north
+        speed = 3.0 + (i % 5)
+        ux, uy = math.sin(ang), math.cos(ang)
+        r = 4.0 + (i % 3) * 2.0
+        z = 15.0 + (-3.0 if i % 2 else 3.0)
+        at = (speed * t * ux, 8.0 * t + speed * t * uy, z)  # t s before it is on the track
+        movers.append(sphere(f"mover {i + 1}", at, r, (-speed * ux, -speed * uy, 0.0)))
+    out["eight_movers"] = course(
+        "eight-movers",
+        "hexagon; eight spheres from eight directions at 3-7 m/s cross the track where the "
+        "hexagon is, between 8 s and 29 s",
+        40.0,
+        HEXAGON,
+        movers,
+        seed=106,
+    )
+    out["staircase"] = course(
+        "staircase",
+        "hexagon; three buildings on the track, 10, 20 and 30 m tall, under a 45 m ceiling",
+        45.0,
+        HEXAGON,
+        [
+            box("step 1", 0.0, 100.0, 10.0, 5.0, 10.0),
+            box("step 2", 0.0, 150.0, 10.0, 5.0, 20.0),
+            box("step 3", 0.0, 200.0, 10.0, 5.0, 30.0),
+        ],
+        seed=107,
+        workspace={"z_max_m": 45.0},
+    )
+    out["near_wall_start"] = course(
+        "near-wall-start",
+        "column; a wall 30 m ahead whose only window (12 m x 14 m) is 6 m to the side of the track",
+        25.0,
+        COLUMN,
+        [window_wall("wall", 48.0, -50.0, 50.0, 1.0, 35.0, (50.0, 62.0, 8.0, 22.0))],
+        seed=108,
+        workspace={"z_max_m": 38.0},
     )
     return out
 
