@@ -108,7 +108,14 @@ def test_tiny_sweep_writes_three_consistent_files(tiny, capsys):
     assert entry["runs"] == 1 and entry["certified"] == int(certified)
     assert doc["families"]["forest"]["solvers"]["apcmpio"]["runs"] == 1
     assert doc["families"]["forest"]["seeds"] == [0]
-    for key in ("collisions", "separation_violations", "zone_intrusions", "table5_violations"):
+    for key in (
+        "collisions",
+        "collisions_along_steps",
+        "separation_violations",
+        "separation_violations_along_steps",
+        "zone_intrusions",
+        "table5_violations",
+    ):
         assert entry[key] == int(row[key])
         assert doc["families"]["forest"]["solvers"]["apcmpio"][key] == int(row[key])
     assert len(entry["failing_seeds"]) == (0 if certified else 1)
@@ -306,8 +313,39 @@ def test_summary_per_family_and_solver():
         ["all", "apcmpio", 3, 1],
         ["all", "ipopt", 2, 2],
     ]
-    assert lines[1][4] == "1 / 2" and lines[1][-1] == "0 (clearance_sampled)"
+    assert lines[1][4] == "1 / 2 / 0" and lines[1][-1] == "0 (clearance_sampled)"
     assert lines[3][-1] == "forest 1 (separation_sampled), walls 0 (clearance_sampled)"
+
+
+def test_a_pair_too_close_only_between_two_samples_is_counted_in_the_table():
+    # every sample keeps 2 R^p, one step does not: the run counts as a separation violation
+    # (and a step through an obstacle as a collision), in safety.json and in the table
+    rows = [
+        _row("forest", 0, "ipopt"),
+        _row(
+            "forest",
+            1,
+            "ipopt",
+            False,
+            "separation_continuous",
+            separation_violations_along_steps=1,
+            min_separation_continuous_m=3.955,
+        ),
+        _row("walls", 0, "ipopt", False, "clearance_continuous", collisions_along_steps=2),
+    ]
+    doc = summarise_safety(rows, {"forest": [], "walls": []})
+    a = doc["solvers"]["ipopt"]
+    assert (a["runs_with_separation_violation"], a["separation_violations"]) == (1, 0)
+    assert a["separation_violations_along_steps"] == 1
+    assert a["min_separation_continuous_m"] == 3.955
+    assert (a["runs_with_collision"], a["collisions"], a["collisions_along_steps"]) == (1, 0, 2)
+    header, lines = safety_table(doc)
+    sep = header.index("separation < 2 R^p (runs / samples / steps)")
+    col = header.index("collisions (runs / samples / steps)")
+    by_family = {(line[0], line[1]): line for line in lines}
+    assert by_family["forest", "ipopt"][sep] == "1 / 0 / 1"
+    assert by_family["walls", "ipopt"][col] == "1 / 0 / 2"
+    assert by_family["all", "ipopt"][sep] == "1 / 0 / 1"
 
 
 def test_formation_regained_rule():

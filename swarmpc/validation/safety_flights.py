@@ -53,12 +53,15 @@ SAFETY_COLUMNS = (
     "certified",
     "first_failed_check",
     "collisions",
+    "collisions_along_steps",
     "separation_violations",
+    "separation_violations_along_steps",
     "zone_intrusions",
     "table5_violations",
     "min_clearance_m",
     "min_clearance_continuous_m",
     "min_separation_m",
+    "min_separation_continuous_m",
     "formation_losses",
     "formation_regained",
     "formation_verdict",
@@ -332,12 +335,21 @@ def _certificate_row(cert: Any) -> dict[str, Any]:
         "certified": bool(cert.passed),
         "first_failed_check": cert.failed[0] if cert.failed else "",
         "collisions": int(checks["clearance_sampled"].detail.get("collisions", 0)),
+        # the strict counts: steps (the motion between two samples) through an obstacle, and
+        # steps along which a pair comes closer than 2 R^p
+        "collisions_along_steps": int(
+            checks["clearance_continuous"].detail.get("penetrating_steps", 0)
+        ),
         "separation_violations": int(checks["separation_sampled"].detail.get("violations", 0)),
+        "separation_violations_along_steps": int(
+            checks["separation_continuous"].detail.get("steps_below", 0)
+        ),
         "zone_intrusions": int(checks["protection_zone"].detail.get("intrusions", 0)),
         "table5_violations": int(checks["table5"].detail["violations"]["total"]),
         "min_clearance_m": worst("clearance_sampled"),
         "min_clearance_continuous_m": worst("clearance_continuous"),
         "min_separation_m": worst("separation_sampled"),
+        "min_separation_continuous_m": worst("separation_continuous"),
     }
 
 

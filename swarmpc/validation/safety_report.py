@@ -18,14 +18,15 @@ from swarmpc.validation.safety_flights import REGAIN_WINDOW_S, SAFETY_COLUMNS
 def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, Any]:
     """The figures of one family and solver (or one solver over every family)."""
 
-    def runs_with(key: str) -> int:
-        return sum(1 for r in rows if r[key])
+    # (rows journaled before the counts along the steps existed lack those keys)
+    def runs_with(*keys: str) -> int:
+        return sum(1 for r in rows if any(r.get(k) for k in keys))
 
     def total(key: str) -> int:
-        return int(sum(r[key] or 0 for r in rows))
+        return int(sum(r.get(key) or 0 for r in rows))
 
     def smallest(key: str) -> float | None:
-        values = [r[key] for r in rows if isinstance(r[key], float)]
+        values = [r.get(key) for r in rows if isinstance(r.get(key), float)]
         return min(values) if values else None
 
     times = [t for r in rows for t in r["regain_times_s"]]
@@ -37,12 +38,16 @@ def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, A
     return {
         "runs": len(rows),
         "certified": sum(1 for r in rows if r["certified"]),
-        "runs_with_collision": runs_with("collisions"),
-        "runs_with_separation_violation": runs_with("separation_violations"),
+        "runs_with_collision": runs_with("collisions", "collisions_along_steps"),
+        "runs_with_separation_violation": runs_with(
+            "separation_violations", "separation_violations_along_steps"
+        ),
         "runs_with_zone_intrusion": runs_with("zone_intrusions"),
         "runs_with_table5_violation": runs_with("table5_violations"),
         "collisions": total("collisions"),
+        "collisions_along_steps": total("collisions_along_steps"),
         "separation_violations": total("separation_violations"),
+        "separation_violations_along_steps": total("separation_violations_along_steps"),
         "zone_intrusions": total("zone_intrusions"),
         "table5_violations": total("table5_violations"),
         "formation_regained": sum(1 for r in rows if r["formation_regained"]),
@@ -54,7 +59,9 @@ def _aggregate(rows: Sequence[dict[str, Any]], with_family: bool) -> dict[str, A
         ),
         "regain_time_median_s": statistics.median(times) if times else None,
         "min_clearance_m": smallest("min_clearance_m"),
+        "min_clearance_continuous_m": smallest("min_clearance_continuous_m"),
         "min_separation_m": smallest("min_separation_m"),
+        "min_separation_continuous_m": smallest("min_separation_continuous_m"),
         "errors": sum(1 for r in rows if r["error"]),
         "failing_seeds": failing,
     }
@@ -89,8 +96,9 @@ def summarise_safety(
     return doc
 
 
-def _count_cell(entry: dict[str, Any], key: str, runs_key: str) -> str:
-    return f"{entry[runs_key]} / {entry[key]}"
+def _count_cell(entry: dict[str, Any], key: str, runs_key: str, steps_key: str = "") -> str:
+    cell = f"{entry[runs_key]} / {entry[key]}"
+    return f"{cell} / {entry.get(steps_key, 0)}" if steps_key else cell
 
 
 def _failing_cell(failing: Sequence[dict[str, Any]]) -> str:
@@ -111,8 +119,8 @@ def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
         "solver",
         "runs",
         "certified",
-        "collisions (runs / samples)",
-        "separation < 2 R^p (runs / samples)",
+        "collisions (runs / samples / steps)",
+        "separation < 2 R^p (runs / samples / steps)",
         "zone intrusions (runs / samples)",
         "Table 5 (runs / samples)",
         "formation regained",
@@ -128,8 +136,13 @@ def safety_table(doc: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
             solver,
             e["runs"],
             e["certified"],
-            _count_cell(e, "collisions", "runs_with_collision"),
-            _count_cell(e, "separation_violations", "runs_with_separation_violation"),
+            _count_cell(e, "collisions", "runs_with_collision", "collisions_along_steps"),
+            _count_cell(
+                e,
+                "separation_violations",
+                "runs_with_separation_violation",
+                "separation_violations_along_steps",
+            ),
             _count_cell(e, "zone_intrusions", "runs_with_zone_intrusion"),
             _count_cell(e, "table5_violations", "runs_with_table5_violation"),
             _regained_cell(e),
@@ -198,10 +211,13 @@ def write_safety_report(
         "",
         what + "`swarmpc verify` (re-simulation, Table 5, clearance and separation at the "
         "samples and along each step, protection zones). Counts are runs with the violation / "
-        "samples in violation; formation regained = every loss of the formation (a UAV more "
-        "than 1 m from its slot horizontally) ended within its phase or at a scheduled "
-        "formation change followed by the next formation, over the runs where it can be "
-        "judged (a loss still open at the end of a flight that went on for less than "
+        "samples in violation (for collisions and separation also / steps in violation: the "
+        "motion between two samples through an obstacle, or a pair closer than 2 R^p along "
+        "it; a run counts when either count is not zero); formation regained = every loss "
+        "of the formation (a UAV more than 1 m from its slot horizontally) ended within its "
+        "phase or at a scheduled formation change followed by the next formation, over the "
+        "runs where it can be judged (a loss still open at the end of a flight that went on "
+        "for less than "
         f"{REGAIN_WINDOW_S:g} s after it began, after the last obstacle detection and after "
         "the last formation change is not judged: the course does not leave the time); the "
         "median time to regain counts the losses that ended within their phase; the safety "
