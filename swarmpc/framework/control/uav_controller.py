@@ -27,12 +27,14 @@ None when the solver's own answer is applied; the status in :attr:`UAVRecord.sta
 2. The resulting full plan when it is finite and feasible (fallback: the solver fallback that
    produced it, if any).
 3. Else the warm start (shifted plan) when it is feasible: ``"shifted_plan"``.
-4. Else the safest plan by :meth:`MPCProblem.hazard_key` (obstacle and workspace rows first,
-   then separation, then model rows; per group the later first violation, then the smaller
-   violation) among the solver's finite answer (``"least_violation"``), the shifted plan
-   (``"shifted_plan"``), the hold-the-state plan (``"hold"``) and the braking / level-off
-   plan (``"brake"``: slowest admissible speed, current yaw, the altitude command that brings
-   the vertical speed closest to zero); ties go to the earlier one.
+4. Else the safest plan by :meth:`MPCProblem.hazard_key` (``mpc.hazard_order``; by default
+   the later first violation of the obstacle, workspace and separation rows together, then
+   obstacle and workspace rows first, then separation, then model rows; per group the later
+   first violation, then the smaller violation) among the solver's finite answer
+   (``"least_violation"``), the shifted plan (``"shifted_plan"``), the hold-the-state plan
+   (``"hold"``) and the braking / level-off plan (``"brake"``: slowest admissible speed,
+   current yaw, the altitude command that brings the vertical speed closest to zero); ties
+   go to the earlier one.
 5. The applied control is the first row of the plan clipped into the admissible box of eq. 5
    at x(k) (rate limits and the next state's bounds), so it is always finite and within
    Table 5. A NaN never reaches the control, the plan or the broadcast trajectory.
@@ -659,15 +661,18 @@ class UAVController:
         holds every row; the solver is ``mpc.safety_repair_solver``, APCMPIO by default: a
         population search that minimises the violation when nothing is feasible). Otherwise
         the candidate (or ``plan``) that ranks first by :meth:`MPCProblem.hazard_key` is
-        applied (obstacle and workspace rows first, then separation, then the model rows; per
-        group the first violation furthest ahead, then the least violation), and the verdict
-        is ``"uncertified"``.
+        applied (``mpc.hazard_order``: by default the first violation of the obstacle,
+        workspace and separation rows together furthest ahead, then obstacle and workspace
+        rows first, then separation, then the model rows; per group the first violation
+        furthest ahead, then the least violation), and the verdict is ``"uncertified"``.
         """
         best: tuple[np.ndarray, Evaluation, str] | None = None
 
         def worse(a: Evaluation, b: Evaluation) -> bool:
-            # obstacles first, then separation, then model rows; per group the later first
-            # violation (more samples to re-plan), then the smaller violation
+            # mpc.hazard_order: by default the later first violation of the obstacle and
+            # separation rows together (more samples to re-plan), then obstacles first, then
+            # separation, then model rows; per group the later first violation, then the
+            # smaller violation
             return problem.hazard_key(a) > problem.hazard_key(b)
 
         least = (plan, ev, "uncertified")
@@ -998,6 +1003,7 @@ class UAVController:
             clearance_motion=base["clear_motion"],
             safety_horizon=base["safety_horizon"],
             substeps=self.settings.clearance_substeps,
+            hazard_order=self.settings.hazard_order,
             workspace_bounds=base["workspace"],
             tag=tag,
         )

@@ -22,6 +22,7 @@ from swarmpc.framework.core import kernel as _k
 from swarmpc.framework.core.lazy import require
 from swarmpc.framework.core.mathops import specialise
 from swarmpc.framework.core.protocols import MotionModel, Obstacle
+from swarmpc.framework.core.settings import HAZARD_ORDERS
 
 _LOCK = threading.Lock()
 
@@ -319,6 +320,10 @@ class MPCProblem:
         What the problem is, for the hooks that record it and the logs: the controller's
         ``(uav_id, part)`` with part ``"xy"`` or ``"z"`` (the semi-decoupled subproblems),
         ``"xyz"`` (coupled) or ``"eval"`` (the full plan evaluated); None otherwise.
+    hazard_order
+        How :meth:`hazard_key` ranks plans that break hard rows (``mpc.hazard_order``):
+        ``"earliest"`` or ``"obstacles_first"`` (docs/safety.md, "Which plan when none is
+        certified").
     """
 
     def __init__(
@@ -350,8 +355,12 @@ class MPCProblem:
         substeps: int = 1,
         workspace_bounds: np.ndarray | None = None,
         tag: tuple[int, str] | None = None,
+        hazard_order: str = "earliest",
     ) -> None:
         self.tag = tag
+        if hazard_order not in HAZARD_ORDERS:
+            raise ValueError(f"hazard_order must be one of {HAZARD_ORDERS}, got {hazard_order!r}")
+        self.hazard_order = hazard_order
         self.model = model
         self.dt = float(dt)
         self.horizon = int(horizon)
@@ -581,19 +590,32 @@ class MPCProblem:
         """Order of plans that break hard rows (smaller is safer; docs/safety.md, "Which
         plan when none is certified").
 
-        Per group of :attr:`ROW_GROUPS` in turn (obstacles and workspace first, then
-        separation, then the model rows): the first violated step, later is safer (more
-        samples left to re-plan before it), then that group's summed violation. A plan whose
-        obstacle rows hold thus always ranks before one that enters an obstacle's required
-        clearance, whatever their separation rows do.
+        ``hazard_order = "earliest"`` (default): first the earliest violated step of the
+        obstacle, workspace and separation rows together, later is safer (more samples left
+        to re-plan before any hazard); ties, and ``"obstacles_first"`` throughout, go per
+        group of :attr:`ROW_GROUPS` in turn (obstacles and workspace first, then separation,
+        then the model rows): the first violated step, later is safer, then that group's
+        summed violation. Under ``"obstacles_first"`` a plan whose obstacle rows hold thus
+        always ranks before one that enters an obstacle's required clearance, whatever its
+        separation rows do, however soon.
+
+        Returns
+        -------
+        tuple of float
+            Compared lexicographically; 7 entries (``"earliest"``) or 6.
         """
         bad = ev.rows > self.feasibility_tolerance
         steps, groups = self.row_steps(), self.row_groups()
         key: list[float] = []
+        firsts: list[int] = []
         for g in range(len(self.ROW_GROUPS)):
             sel = bad & (groups == g)
             first = int(steps[sel].min()) if np.any(sel) else self.safety_horizon + 1
+            firsts.append(first)
             key += [-float(first), float(np.sum(ev.rows[sel]))]
+        if self.hazard_order == "earliest":
+            # the first violated step of the obstacle, workspace and separation rows together
+            return (-float(min(firsts[0], firsts[1])), *key)
         return tuple(key)
 
     def full_controls(self, x: np.ndarray) -> np.ndarray:

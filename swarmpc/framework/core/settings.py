@@ -13,6 +13,10 @@ from typing import Literal
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.schema import check_choice, check_flag, check_integer, check_number
 
+#: the orders of :meth:`swarmpc.framework.core.problem.MPCProblem.hazard_key`
+#: (``mpc.hazard_order``)
+HAZARD_ORDERS = ("earliest", "obstacles_first")
+
 Decoupling = Literal["auto", "semi", "coupled"]
 
 
@@ -125,6 +129,12 @@ class MPCSettings:
         at the rate limits and their combinations, the last certified plan shifted) whose
         rows hold; recorded per step and counted (docs/safety.md). ``"off"``: the fallback
         chain alone.
+    hazard_order
+        Which plan is applied when none holds every hard row (docs/safety.md, "Which plan
+        when none is certified"): ``"earliest"`` (default), the plan whose first violated
+        obstacle, workspace or separation row lies furthest ahead, ties broken obstacles
+        first; ``"obstacles_first"``, a plan that keeps the obstacle and workspace rows
+        before any other, however soon its separation rows break.
     lower_priority_rows
         True (default): a UAV also keeps the hard separation (2 R^p, along every step) from
         the plans that the *lower*-priority UAVs near it broadcast at the previous sample,
@@ -208,6 +218,7 @@ class MPCSettings:
     safety_time_s: float = 9.0
     clearance_substeps: int = 4
     safety_layer: Literal["manoeuvres", "off"] = "manoeuvres"
+    hazard_order: Literal["earliest", "obstacles_first"] = "earliest"
     lower_priority_rows: bool = True
     safety_repair_solver: str = "apcmpio"
     warm_start_projection: bool = True
@@ -280,6 +291,7 @@ class MPCSettings:
             "detection_rule": ("avoidance_term_on", "within_distance"),
             "intrusion_rule": ("no_growth", "strict"),
             "safety_layer": ("manoeuvres", "off"),
+            "hazard_order": HAZARD_ORDERS,
             "coordination": ("sequential", "synchronous"),
             "semi_order": ("xy_z", "z_xy", "leap_z_first", "xy_z_xy"),
         }
