@@ -13,6 +13,7 @@ from course_helpers import WINDOW_WALL, course
 from swarmpc.framework.analysis.metrics import safety_layer_counts
 from swarmpc.framework.analysis.results import write_results
 from swarmpc.framework.analysis.verify import verify_result
+from swarmpc.framework.control.exchange import NeighbourPlan
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.control.uav_controller import UAVController
 from swarmpc.framework.mission.workspace import Workspace
@@ -210,6 +211,49 @@ def test_safety_layer_replaces_an_uncertified_plan_by_a_certified_manoeuvre():
         uav_id=0, model=sc.model, obstacles=[box], settings=off, solver=StraightOn(), dt=0.5
     )
     assert ctrl_off.step(0, x0, ref).safety is None
+
+
+@pytest.mark.parametrize("order", ["earliest", "obstacles_first"])
+def test_the_hazard_order_applies_the_plan_whose_first_breach_comes_latest(order):
+    """Of two plans that break hard rows, one entering the wall's clearance at step 14 and
+    one closing on a neighbour at step 3: ``"earliest"`` (the default) ranks the wall plan
+    first, it leaves 11 more samples to re-plan; ``"obstacles_first"`` the separation plan.
+    A tie in the first breach goes to the plan that keeps the obstacle rows either way."""
+    import swarmpc.framework.core.settings as settings_module
+
+    sc = course([thin_wall(150.0, thickness=2.0)], n=1)
+    assert settings_module.MPCSettings().hazard_order == "earliest"
+    settings = dataclasses.replace(sc.mpc, hazard_order=order)
+    seen = []
+    ctrl = UAVController(
+        uav_id=0,
+        model=sc.model,
+        obstacles=sc.obstacles,
+        settings=settings,
+        solver=APCMPIO(),
+        dt=sc.dt,
+        problem_hook=lambda p, meta: seen.append(p),
+    )
+    x0 = np.array([0.0, 0.0, 12.0, 0.0, 12.0, 0.0])
+    ref = np.array([[0.0, 6.0 * s, 12.0, 0.0] for s in range(ctrl.max_horizon + 1)])
+    beside = np.array([[5.0, 6.0 * s, 12.0] for s in range(ctrl.max_horizon + 19)])
+    ctrl.step(0, x0, ref, [NeighbourPlan(1, beside, 1)], priority=2)
+    p = seen[-1]
+    assert p.hazard_order == order
+    steps, groups = p.row_steps(), p.row_groups()
+    ev = p.evaluate(p.hold_plan())
+
+    def breach(*where):
+        rows = np.full(p.n_rows, -1.0)
+        for group, step in where:
+            rows[np.flatnonzero((groups == group) & (steps == step))[0]] = 0.5
+        return dataclasses.replace(ev, rows=rows)
+
+    wall_late, near_soon = breach((0, 14)), breach((1, 3))
+    wall_first = p.hazard_key(wall_late) < p.hazard_key(near_soon)
+    assert wall_first == (order == "earliest")
+    # the same first breach: the plan whose obstacle rows hold ranks first
+    assert p.hazard_key(breach((1, 5))) < p.hazard_key(breach((0, 5)))
 
 
 def _full_problem(ctrl, x0, ref):

@@ -124,6 +124,25 @@ movers at once; flown once as they are):
 - ``near_wall_start``: a column starts 30 m before a wall whose only window is 6 m to the
   side of the track (3.75 s to the wall).
 
+Seventh round (turning back: dead ends for more UAVs, other geometries and speeds, the
+regime where no plan may hold every row for the whole safety horizon; written after the
+hazard order changed to ``"earliest"``, flown once as they are):
+
+- ``dead_end_12``: 12 UAVs in a 3 x 4 grid into a wall across the whole workspace (x in
+  [-150, 150] m) up to the 40 m ceiling.
+- ``dead_end_yawed``: a dead end yawed 26.6 deg across the track (the wall runs from
+  (-120, 140) to (120, 260) m), so that the swarm meets it unevenly.
+- ``dead_end_low``: a dead end under a 24 m ceiling (9 m above the flight level).
+- ``dead_end_mover``: a dead end and a 6 m sphere coming from it head-on at 4 m/s, 20 m east
+  of the track, while the swarm turns back.
+- ``box_canyon``: a canyon 120 m wide and 180 m deep (two side walls and a back wall, all
+  up to the 40 m ceiling) open toward the swarm; a loiter circle is 57 m across.
+- ``dead_end_ring_20``: 20 UAVs in a 25 m ring into a dead end.
+- ``dead_end_fast``: a dead end at 11 m/s (loiter radius 63 m) in a workspace 300 m wide.
+- ``corner_exit``: a wall across the track from the west side of the workspace to x = 60 m;
+  the way on is round its east end (90 m to the workspace's east side), which no opening
+  rule names.
+
 Every course starts with every UAV clear of every obstacle's protection zone and is passable
 with the protection radius (checked by ``swarmpc run``'s scenario checks and by flying it).
 """
@@ -682,6 +701,7 @@ def third_round() -> dict[str, dict[str, Any]]:
     out.update(fourth_round())
     out.update(fifth_round())
     out.update(sixth_round())
+    out.update(seventh_round())
     return out
 
 
@@ -1311,6 +1331,103 @@ def sixth_round() -> dict[str, dict[str, Any]]:
         [window_wall("wall", 48.0, -50.0, 50.0, 1.0, 35.0, (50.0, 62.0, 8.0, 22.0))],
         seed=108,
         workspace={"z_max_m": 38.0},
+    )
+    return out
+
+
+def across(name: str, y0: float, y1: float, x0: float, x1: float, top: float = 40.0):
+    """A 1 m wall without an opening from (x0, y0) to (x1, y1), from the ground to ``top``."""
+    return {
+        "kind": "wall", "name": name, "x0_m": x0, "y0_m": y0, "x1_m": x1, "y1_m": y1,
+        "thickness_m": 1.0, "z_min_m": 0.0, "z_max_m": top, "openings": [],
+    }  # fmt: skip
+
+
+def seventh_round() -> dict[str, dict[str, Any]]:
+    """The seventh round (see the module docstring)."""
+    out = {}
+    wide = {"x_min_m": -150.0, "x_max_m": 150.0, "z_max_m": 40.0}
+    out["dead_end_12"] = course(
+        "dead-end-12",
+        "12 UAVs in a 3 x 4 grid; a wall across the whole workspace up to the ceiling",
+        50.0,
+        grid(3, 4, 8.0),
+        [across("dead end", 180.0, 180.0, -150.0, 150.0)],
+        seed=111,
+        workspace=wide,
+    )
+    out["dead_end_yawed"] = course(
+        "dead-end-yawed",
+        "hexagon; a wall without an opening yawed 26.6 deg across the whole workspace",
+        50.0,
+        HEXAGON,
+        [across("dead end", 140.0, 260.0, -120.0, 120.0)],
+        seed=112,
+        workspace={"x_min_m": -120.0, "x_max_m": 120.0, "z_max_m": 40.0},
+    )
+    out["dead_end_low"] = course(
+        "dead-end-low",
+        "hexagon; a dead end under a 24 m ceiling",
+        45.0,
+        HEXAGON,
+        [across("dead end", 160.0, 160.0, -150.0, 150.0, 24.0)],
+        seed=113,
+        workspace={"x_min_m": -150.0, "x_max_m": 150.0, "z_max_m": 24.0},
+    )
+    out["dead_end_mover"] = course(
+        "dead-end-mover",
+        "hexagon; a dead end and a 6 m sphere coming from it head-on at 4 m/s, 20 m east of "
+        "the track",
+        50.0,
+        HEXAGON,
+        [
+            across("dead end", 200.0, 200.0, -150.0, 150.0),
+            sphere("mover", (20.0, 190.0, 15.0), 6.0, (0.0, -4.0, 0.0)),
+        ],
+        seed=114,
+        workspace=wide,
+    )
+    out["box_canyon"] = course(
+        "box-canyon",
+        "hexagon; a canyon 120 m wide and 180 m deep, open toward the swarm, up to the ceiling",
+        55.0,
+        HEXAGON,
+        [
+            across("west side", 60.0, 240.0, -60.0, -60.0),
+            across("east side", 60.0, 240.0, 60.0, 60.0),
+            across("back", 240.0, 240.0, -60.0, 60.0),
+        ],
+        seed=115,
+        workspace={"z_max_m": 40.0},
+    )
+    out["dead_end_ring_20"] = course(
+        "dead-end-ring-20",
+        "20 UAVs in a 25 m ring; a wall across the whole workspace up to the ceiling",
+        50.0,
+        ring(20, 25.0),
+        [across("dead end", 200.0, 200.0, -150.0, 150.0)],
+        seed=116,
+        workspace=wide,
+    )
+    out["dead_end_fast"] = course(
+        "dead-end-fast",
+        "hexagon at 11 m/s; a wall across the whole workspace up to the ceiling",
+        45.0,
+        HEXAGON,
+        [across("dead end", 250.0, 250.0, -150.0, 150.0)],
+        seed=117,
+        speed=11.0,
+        workspace=wide,
+    )
+    out["corner_exit"] = course(
+        "corner-exit",
+        "hexagon; a wall across the track from the workspace's west side to x = 60 m; the way "
+        "on is round its east end",
+        50.0,
+        HEXAGON,
+        [across("wall", 180.0, 180.0, -150.0, 60.0)],
+        seed=118,
+        workspace=wide,
     )
     return out
 
