@@ -16,6 +16,7 @@ from swarmpc.framework.analysis.verify import verify_result
 from swarmpc.framework.control.exchange import NeighbourPlan
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.control.uav_controller import UAVController
+from swarmpc.framework.core.settings import MPCSettings
 from swarmpc.framework.mission.workspace import Workspace
 from swarmpc.obstacles.box import Box
 from swarmpc.solvers.pio_family import APCMPIO
@@ -219,10 +220,8 @@ def test_the_hazard_order_applies_the_plan_whose_first_breach_comes_latest(order
     one closing on a neighbour at step 3: ``"earliest"`` (the default) ranks the wall plan
     first, it leaves 11 more samples to re-plan; ``"obstacles_first"`` the separation plan.
     A tie in the first breach goes to the plan that keeps the obstacle rows either way."""
-    import swarmpc.framework.core.settings as settings_module
-
     sc = course([thin_wall(150.0, thickness=2.0)], n=1)
-    assert settings_module.MPCSettings().hazard_order == "earliest"
+    assert MPCSettings().hazard_order == "earliest"
     settings = dataclasses.replace(sc.mpc, hazard_order=order)
     seen = []
     ctrl = UAVController(
@@ -283,7 +282,6 @@ def test_the_safety_horizon_is_a_time_whatever_the_sample_period():
     count alone would halve the look-ahead of a faster-sampled scenario); an explicit
     ``safety_horizon`` (steps) wins, 0 included (the paper's setting); the controller's
     problems use it."""
-    from swarmpc.framework.core.settings import MPCSettings
 
     m = MPCSettings()
     assert m.safety_horizon is None and m.safety_time_s == 9.0
@@ -304,7 +302,6 @@ def test_the_safety_horizon_is_a_time_whatever_the_sample_period():
 )
 def test_bad_safety_settings_name_the_key(key, value):
     from swarmpc.framework.core.errors import ConfigurationError
-    from swarmpc.framework.core.settings import MPCSettings
 
     with pytest.raises(ConfigurationError, match=f"mpc.{key}"):
         MPCSettings(**{key: value})
@@ -348,7 +345,6 @@ def test_the_no_growth_requirement_never_drops_below_the_noise_floor():
 @pytest.mark.parametrize("bad", [-0.1, float("nan"), 2.5, True])
 def test_intrusion_floor_outside_its_range_names_the_key(bad):
     from swarmpc.framework.core.errors import ConfigurationError
-    from swarmpc.framework.core.settings import MPCSettings
 
     with pytest.raises(ConfigurationError) as exc:
         MPCSettings(intrusion_floor=bad)

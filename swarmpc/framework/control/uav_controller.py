@@ -669,10 +669,7 @@ class UAVController:
         best: tuple[np.ndarray, Evaluation, str] | None = None
 
         def worse(a: Evaluation, b: Evaluation) -> bool:
-            # mpc.hazard_order: by default the later first violation of the obstacle and
-            # separation rows together (more samples to re-plan), then obstacles first, then
-            # separation, then model rows; per group the later first violation, then the
-            # smaller violation
+            # the order of the docstring above (mpc.hazard_order)
             return problem.hazard_key(a) > problem.hazard_key(b)
 
         least = (plan, ev, "uncertified")

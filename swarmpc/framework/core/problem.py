@@ -614,8 +614,9 @@ class MPCProblem:
             firsts.append(first)
             key += [-float(first), float(np.sum(ev.rows[sel]))]
         if self.hazard_order == "earliest":
-            # the first violated step of the obstacle, workspace and separation rows together
-            return (-float(min(firsts[0], firsts[1])), *key)
+            # the first violated step of the groups before the model rows (obstacle and
+            # workspace, separation) together
+            return (-float(min(firsts[: self.ROW_GROUPS.index("model")])), *key)
         return tuple(key)
 
     def full_controls(self, x: np.ndarray) -> np.ndarray:
