@@ -108,6 +108,24 @@ def test_check_model_reports_infeasible_box_midpoint():
         check_model(Infeasible)
 
 
+def test_check_model_reports_a_box_its_rows_do_not_hold():
+    """A box that no row holds would let IPOPT (physical units, rows only) plan outside it."""
+
+    class Loose(pf.IntegratorModel):
+        name = "loose"
+
+        @staticmethod
+        def constraint_rows(x, xn, u, mp):
+            return (-1.0, -1.0, -1.0, -1.0)
+
+    with pytest.raises(ContractError) as exc:
+        check_model(Loose, fly=False)
+    (failure,) = exc.value.failures
+    assert failure.startswith("control_box is not held by constraint_rows")
+    assert "ux past its lower bound -2; ux past its upper bound 2" in failure
+    assert failure.endswith("add a row for each face of the box")
+
+
 def test_check_model_catches_code_casadi_cannot_trace():
     with pytest.raises(ContractError) as exc:
         check_model(pf.DriftingModel)

@@ -11,12 +11,12 @@ import math
 import numpy as np
 import plugin_fixtures as pf
 import pytest
-from course_helpers import WINDOW_WALL, course
+from course_helpers import WINDOW_WALL, course, scenario_from_dict
 
 from swarmpc.framework.analysis.figures import draw_figures, load_result
 from swarmpc.framework.analysis.results import trajectory_columns, write_results
 from swarmpc.framework.analysis.verify import verify_result
-from swarmpc.framework.control.simulator import simulate
+from swarmpc.framework.control.simulator import make_solver, simulate
 from swarmpc.framework.control.uav_controller import UAVController, max_step_displacement
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.io.scenario import dump_scenario, load_scenario
@@ -155,6 +155,41 @@ def test_a_point_mass_flies_the_thin_wall_window_and_is_certified(tmp_path):
     assert np.allclose(tr["lambda"], tr["vz"])
     assert res.scenario.limits.v_max == 15.0 and math.isnan(res.scenario.limits.dv_max)
     assert (out / "figures" / "states.png").is_file()
+
+
+def test_ipopt_plans_the_point_mass_inside_its_acceleration_box():
+    """IPOPT plans in physical units and sees only the rows, so the point mass's acceleration
+    bounds are rows: a UAV 40 m behind its slot at 8 m/s (the leader at 12 m/s) asks for
+    more than a_max, and IPOPT's plan keeps |a| <= a_max per axis, so the control the
+    controller applies (clipped into eq. 5's box) is the plan's first row. Without the rows
+    IPOPT answered beyond the box, the applied control was clipped, and on
+    ``paper_double_integrator`` the UAVs left the certified path (1.07 m into mountain
+    area 2)."""
+    caught = []
+    raw = {
+        "scenario": {"name": "behind", "duration_s": 1.0, "dt_s": 0.5, "seed": 0},
+        "model": {"kind": "double_integrator"},
+        "leader": {"x_m": 0.0, "y_m": 0.0, "z_m": 12.0, "v_mps": 12.0, "psi_deg": 0.0,
+                   "lambda_mps": 0.0, "segments": [{"t_start_s": 0.0, "t_end_s": 1.0,
+                   "v_mps": 12.0, "yaw_rate_degps": 0.0, "climb_rate_mps": 0.0}]},
+        "uavs": [{"name": "U1", "x_m": 0.0, "y_m": -40.0, "z_m": 12.0, "v_mps": 8.0,
+                  "psi_deg": 0.0, "lambda_mps": 0.0}],
+        "formation": [{"t_start_s": 0.0, "t_end_s": 1.0, "shape": "point",
+                       "offsets_m": [[0.0, 0.0, 0.0]]}],
+        "obstacles": [],
+    }  # fmt: skip
+    sc = scenario_from_dict(raw)
+    simulate(sc, solver_name="ipopt", problem_hook=lambda p, meta: caught.append((p, meta)))
+    problem, meta = caught[0]
+    assert meta["k"] == 0
+    model = sc.model
+    a_max = np.array([model.a_max, model.a_max, model.az_max])
+    res = make_solver("ipopt", {}).solve(problem, meta["warm_start"], np.random.default_rng(0))
+    assert res.feasible
+    assert res.U[0, 1] > 0.9 * model.a_max  # it does want to accelerate hard
+    assert np.all(np.abs(res.U) <= a_max + 1e-6), res.U
+    lo, hi = model.admissible_box(problem.x0, sc.dt)
+    np.testing.assert_allclose(np.clip(res.U[0], lo, hi), res.U[0], rtol=0, atol=1e-6)
 
 
 def test_the_rate_figures_draw_the_models_declared_rate_limits():

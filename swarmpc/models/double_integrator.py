@@ -17,11 +17,18 @@ It is not the paper's model (eq. 3): it exists so that the framework's motion-mo
 exercised by a second model with a different state layout, no yaw and no minimum speed. The
 safety continuation beyond N_p holds the plan's last control, as eq. 9 does from N_m to N_p
 (the default :meth:`~swarmpc.framework.core.protocols.MotionModel.continuation`), so the velocity
-bounds make every certified plan end on a coast or a bounded acceleration. Measured on
-``paper_double_integrator`` against a coast (zero acceleration) and a brake-to-rest
-continuation, it gave the fewest uncertified IPOPT steps (18, against 23 and 19) and the
-largest separation (3.98 m, against 0.84 and 2.70 m); README, "Noticed and left alone". The cost
-keeps eqs. 10-11 without the yaw term (no yaw state); the controls enter the cost as eqs.
+bounds make every certified plan end on a coast or a bounded acceleration.
+
+The acceleration bounds are constraint rows as well as the control box. The population
+solvers place every control inside the box by construction; a solver that plans in physical
+units (IPOPT) only sees the rows, so without them it returned accelerations beyond the box,
+the controller clipped the applied control into it, and the UAV left the path that was
+certified: ``swarmpc run paper_double_integrator --solver ipopt`` went 1.07 m into mountain
+area 2 with 11 uncertified steps; with the rows it is certified, with no uncertified step
+(README, "Noticed and left alone"). The contract check of a motion model tests that a control
+just outside the box breaks a row (:func:`swarmpc.framework.plugins.contracts.check_model`).
+
+The cost keeps eqs. 10-11 without the yaw term (no yaw state); the controls enter the cost as eqs.
 10-11's R terms: ax, ay in the xy cost with R^xy, az in the z cost with R^z.
 """
 
@@ -80,7 +87,7 @@ class DoubleIntegratorModel(MotionModel):
     yaw_index: ClassVar[int | None] = None
     #: the position at k + 1 is fixed by the state at k (forward Euler, like eq. 3)
     position_delay_steps: ClassVar[int] = 1
-    n_constraint_rows: ClassVar[int] = 6
+    n_constraint_rows: ClassVar[int] = 12
     constraint_row_names: ClassVar[tuple[str, ...]] = (
         "vx <= v_max",
         "-vx <= v_max",
@@ -88,6 +95,12 @@ class DoubleIntegratorModel(MotionModel):
         "-vy <= v_max",
         "vz <= vz_max",
         "-vz <= vz_max",
+        "ax <= a_max",
+        "-ax <= a_max",
+        "ay <= a_max",
+        "-ay <= a_max",
+        "az <= az_max",
+        "-az <= az_max",
     )
     #: which cost each control enters (eqs. 21-22): ax, ay the xy cost, az the z cost
     control_parts: ClassVar[tuple[int, ...]] = (0, 0, 1)
@@ -143,8 +156,11 @@ class DoubleIntegratorModel(MotionModel):
 
     @staticmethod
     def constraint_rows(x, xn, u, mp):
-        """``g <= 0`` at the state reached: the velocity bounds per axis (m/s). The
-        acceleration bounds are the control box, which keeps these rows by construction."""
+        """``g <= 0`` of one step: the velocity bounds per axis at the state reached (m/s),
+        then the acceleration bounds per axis of the control applied (m/s^2). Together they
+        are the control box (:meth:`control_box`), which the population solvers keep by
+        construction; as rows they bind a solver that plans in physical units (module
+        docstring)."""
         return (
             xn[3] - mp[1],
             -xn[3] - mp[1],
@@ -152,6 +168,12 @@ class DoubleIntegratorModel(MotionModel):
             -xn[4] - mp[1],
             xn[5] - mp[2],
             -xn[5] - mp[2],
+            u[0] - mp[3],
+            -u[0] - mp[3],
+            u[1] - mp[3],
+            -u[1] - mp[3],
+            u[2] - mp[4],
+            -u[2] - mp[4],
         )
 
     @staticmethod

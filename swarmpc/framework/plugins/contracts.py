@@ -51,6 +51,10 @@ __all__ = ["ContractError", "ContractWarning", "check_model", "check_obstacle", 
 BACKEND_RTOL = 1e-9
 #: tolerance of the midpoint-of-the-box feasibility check (constraint rows g <= tol)
 FEASIBILITY_TOL = 1e-9
+
+#: how far past a face of the control box the contract probes (in the control's units, or
+#: relative to the bound where that is larger): a control that far outside must break a row
+BOX_PROBE = 1e-3
 #: time step (s) used for ``parameter_vector`` in the model checks
 CONTRACT_DT = 0.5
 #: number of random points of the obstacle SDF agreement check
@@ -220,7 +224,8 @@ def check_model(model: type[MotionModel] | MotionModel, *, fly: bool = True) -> 
         float array; ``step`` / ``constraint_rows`` / ``control_box`` static methods returning
         tuples of n_x / n_constraint_rows / 2 n_u scalars; ``hold_control`` finite (n_u,);
         the midpoint of the control box feasible for one step from ``example_state()``
-        (rows <= 1e-9); numba and CasADi specialisations equal to numpy's to 1e-9 relative;
+        (rows <= 1e-9); every face of the control box held by a row (a control just outside
+        the box breaks one, :func:`_check_box_in_rows`); numba and CasADi specialisations equal to numpy's to 1e-9 relative;
         with ``fly``, the hooks of the seam consistent and one closed-loop step applying a
         finite control inside the admissible box.
     """
@@ -384,11 +389,56 @@ def check_model(model: type[MotionModel] | MotionModel, *, fly: bool = True) -> 
                         "controls at the midpoint of control_box violate constraint rows "
                         f"after one step from example_state(): {', '.join(bad)}",
                     )
+            c.run(
+                "controls just outside control_box",
+                lambda: _check_box_in_rows(c, cls, x, lo, hi, mp, step_np, rows_np),
+            )
 
     _check_model_backends(c, cls, x, controls, mp, n_x, n_u)
     if fly and x is not None and not c.failures:
         _check_model_flight(c, inst, x)
     c.raise_if_failed(plugin, "motion-model")
+
+
+def _check_box_in_rows(
+    c: _Collector,
+    cls: type[MotionModel],
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mp: np.ndarray,
+    step_np: Any,
+    rows_np: Any,
+) -> None:
+    """Every face of the control box at ``x`` must be held by a constraint row: a control one
+    :data:`BOX_PROBE` past a finite bound (the other components at the box's midpoint) must
+    break a row after one step.
+
+    A solver that plans in physical units (IPOPT) sees the rows only. Where the rows do not
+    hold the box, it returns plans outside it, the controller clips the applied control into
+    the box, and the UAV no longer flies the plan that was certified (found on
+    ``paper_double_integrator`` with IPOPT, whose acceleration bounds were only the box:
+    1.07 m into an obstacle; :mod:`swarmpc.models.double_integrator`).
+    """
+    mid = 0.5 * (lo + hi)
+    loose = []
+    for i in range(len(lo)):
+        for side, bound, sign in (("lower", lo[i], -1.0), ("upper", hi[i], 1.0)):
+            if not np.isfinite(bound):
+                continue
+            u = mid.copy()
+            u[i] = bound + sign * max(BOX_PROBE, BOX_PROBE * abs(bound))
+            xn = _floats(step_np(x, u, mp), "step")
+            g = _floats(rows_np(x, xn, u, mp), "constraint_rows")
+            if not np.any(g > FEASIBILITY_TOL):
+                loose.append(f"{cls.control_names[i]} past its {side} bound {bound:.6g}")
+    c.check(
+        not loose,
+        "control_box is not held by constraint_rows: from example_state() a control just "
+        f"outside the box keeps every row ({'; '.join(loose)}); a solver that plans in "
+        "physical units (IPOPT) would return plans outside the box, which the controller "
+        "clips, so the UAV would not fly the certified plan: add a row for each face of the box",
+    )
 
 
 def _check_model_flight(c: _Collector, model: MotionModel, x: np.ndarray) -> None:
