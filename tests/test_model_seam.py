@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import logging
 import math
 
 import numpy as np
@@ -17,7 +18,11 @@ from swarmpc.framework.analysis.figures import draw_figures, load_result
 from swarmpc.framework.analysis.results import trajectory_columns, write_results
 from swarmpc.framework.analysis.verify import verify_result
 from swarmpc.framework.control.simulator import make_solver, simulate
-from swarmpc.framework.control.uav_controller import UAVController, max_step_displacement
+from swarmpc.framework.control.uav_controller import (
+    UAVController,
+    max_step_displacement,
+    reference_rows,
+)
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.io.scenario import dump_scenario, load_scenario
 from swarmpc.models.double_integrator import DoubleIntegratorModel
@@ -157,28 +162,31 @@ def test_a_point_mass_flies_the_thin_wall_window_and_is_certified(tmp_path):
     assert (out / "figures" / "states.png").is_file()
 
 
+#: a point mass 40 m behind its slot at 8 m/s, the leader at 12 m/s along +Y: it wants to
+#: accelerate beyond a_max
+BEHIND = {
+    "scenario": {"name": "behind", "duration_s": 1.0, "dt_s": 0.5, "seed": 0},
+    "model": {"kind": "double_integrator"},
+    "leader": {"x_m": 0.0, "y_m": 0.0, "z_m": 12.0, "v_mps": 12.0, "psi_deg": 0.0,
+               "lambda_mps": 0.0, "segments": [{"t_start_s": 0.0, "t_end_s": 1.0,
+               "v_mps": 12.0, "yaw_rate_degps": 0.0, "climb_rate_mps": 0.0}]},
+    "uavs": [{"name": "U1", "x_m": 0.0, "y_m": -40.0, "z_m": 12.0, "v_mps": 8.0,
+              "psi_deg": 0.0, "lambda_mps": 0.0}],
+    "formation": [{"t_start_s": 0.0, "t_end_s": 1.0, "shape": "point",
+                   "offsets_m": [[0.0, 0.0, 0.0]]}],
+    "obstacles": [],
+}  # fmt: skip
+
+
 def test_ipopt_plans_the_point_mass_inside_its_acceleration_box():
     """IPOPT plans in physical units and sees only the rows, so the point mass's acceleration
-    bounds are rows: a UAV 40 m behind its slot at 8 m/s (the leader at 12 m/s) asks for
-    more than a_max, and IPOPT's plan keeps |a| <= a_max per axis, so the control the
-    controller applies (clipped into eq. 5's box) is the plan's first row. Without the rows
-    IPOPT answered beyond the box, the applied control was clipped, and on
-    ``paper_double_integrator`` the UAVs left the certified path (1.07 m into mountain
-    area 2)."""
+    bounds are rows: the UAV of :data:`BEHIND` asks for more than a_max, and IPOPT's plan
+    keeps |a| <= a_max per axis, so the control the controller applies (clipped into eq. 5's
+    box) is the plan's first row. Without the rows IPOPT answered 14 m/s^2, the applied
+    control was clipped, and on ``paper_double_integrator`` the UAVs left the certified path
+    (1.07 m into mountain area 2)."""
     caught = []
-    raw = {
-        "scenario": {"name": "behind", "duration_s": 1.0, "dt_s": 0.5, "seed": 0},
-        "model": {"kind": "double_integrator"},
-        "leader": {"x_m": 0.0, "y_m": 0.0, "z_m": 12.0, "v_mps": 12.0, "psi_deg": 0.0,
-                   "lambda_mps": 0.0, "segments": [{"t_start_s": 0.0, "t_end_s": 1.0,
-                   "v_mps": 12.0, "yaw_rate_degps": 0.0, "climb_rate_mps": 0.0}]},
-        "uavs": [{"name": "U1", "x_m": 0.0, "y_m": -40.0, "z_m": 12.0, "v_mps": 8.0,
-                  "psi_deg": 0.0, "lambda_mps": 0.0}],
-        "formation": [{"t_start_s": 0.0, "t_end_s": 1.0, "shape": "point",
-                       "offsets_m": [[0.0, 0.0, 0.0]]}],
-        "obstacles": [],
-    }  # fmt: skip
-    sc = scenario_from_dict(raw)
+    sc = scenario_from_dict(BEHIND)
     simulate(sc, solver_name="ipopt", problem_hook=lambda p, meta: caught.append((p, meta)))
     problem, meta = caught[0]
     assert meta["k"] == 0
@@ -190,6 +198,33 @@ def test_ipopt_plans_the_point_mass_inside_its_acceleration_box():
     assert np.all(np.abs(res.U) <= a_max + 1e-6), res.U
     lo, hi = model.admissible_box(problem.x0, sc.dt)
     np.testing.assert_allclose(np.clip(res.U[0], lo, hi), res.U[0], rtol=0, atol=1e-6)
+
+
+def test_a_certified_plan_applied_clipped_is_warned(monkeypatch, caplog):
+    """The controller's net under the contract: where a model's rows do not hold its box, a
+    certified plan can lie outside it, and the step that applies it clipped says so (here the
+    box the controller clips into is narrowed to 1 m/s^2 under IPOPT's plan)."""
+    sc = scenario_from_dict(BEHIND)
+    narrow = (-np.ones(3), np.ones(3))
+    monkeypatch.setattr(DoubleIntegratorModel, "admissible_box", lambda self, x, dt: narrow)
+    ctrl = UAVController(
+        uav_id=0,
+        model=sc.model,
+        obstacles=sc.obstacles,
+        settings=sc.mpc,
+        solver=make_solver("ipopt", {}),
+        dt=sc.dt,
+        seed=0,
+    )
+    x0 = sc.model.state_from_kinematics(np.array([0.0, -40.0, 12.0]), 8.0, 0.0, 0.0)
+    ref = np.zeros((reference_rows(sc.mpc, sc.model, sc.dt), 4))
+    ref[:, 1] = 6.0 * np.arange(len(ref))  # the slot at 12 m/s along +Y
+    ref[:, 2] = 12.0
+    with caplog.at_level(logging.WARNING, logger="swarmpc.framework.control.uav_controller"):
+        rec = ctrl.step(0, x0, ref)
+    assert rec.feasible and rec.plan[0, 1] > 1.5
+    assert rec.control[1] == 1.0
+    assert "applied clipped, off the certified path" in caplog.text
 
 
 def test_the_rate_figures_draw_the_models_declared_rate_limits():

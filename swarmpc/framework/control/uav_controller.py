@@ -96,6 +96,12 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+#: how far (in the control's units) the clip into eq. 5's box may move the first control of
+#: a certified plan before the controller warns that the UAV leaves the certified path (a
+#: solver's rows hold to ~1e-8; more means the model's rows do not hold its box,
+#: :func:`swarmpc.framework.plugins.contracts.check_model`)
+CLIP_WARN = 1e-6
+
 #: signature of the hook that records every subproblem: ``hook(problem, meta)``
 ProblemHook = Callable[[MPCProblem, dict[str, Any]], None]
 
@@ -606,6 +612,16 @@ class UAVController:
             raise SolverError(
                 f"k={k} uav={i}: no finite control inside the admissible box of eq. 5 "
                 f"(box [{lo}, {hi}], plan row {plan[0]})"
+            )
+        moved = float(np.max(np.abs(control - plan[0])))
+        if ev.feasible and moved > CLIP_WARN:
+            log.warning(
+                "k=%d uav=%d: the certified plan's first control lies %.3g outside eq. 5's "
+                "admissible box and is applied clipped, off the certified path (the model's "
+                "constraint rows do not hold its control box)",
+                k,
+                i,
+                moved,
             )
         active = [(o.name, a.mode) for o, a in zip(self.obstacles, acts, strict=True) if a.detected]
         return UAVRecord(

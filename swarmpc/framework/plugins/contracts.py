@@ -225,7 +225,8 @@ def check_model(model: type[MotionModel] | MotionModel, *, fly: bool = True) -> 
         tuples of n_x / n_constraint_rows / 2 n_u scalars; ``hold_control`` finite (n_u,);
         the midpoint of the control box feasible for one step from ``example_state()``
         (rows <= 1e-9); every face of the control box held by a row (a control just outside
-        the box breaks one, :func:`_check_box_in_rows`); numba and CasADi specialisations equal to numpy's to 1e-9 relative;
+        the box breaks one, :func:`_check_box_in_rows`); numba and CasADi specialisations
+        equal to numpy's to 1e-9 relative;
         with ``fly``, the hooks of the seam consistent and one closed-loop step applying a
         finite control inside the admissible box.
     """
