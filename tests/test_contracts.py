@@ -188,6 +188,38 @@ def test_check_obstacle_catches_sdf_backend_disagreement(monkeypatch):
     ]
 
 
+def test_check_obstacle_refuses_a_steeper_or_farther_sdf():
+    """The continuous clearance rows and verify need a 1-Lipschitz sdf that never exceeds the
+    distance to the obstacle's geometry: a sphere's distance doubled breaks both, the distance
+    to a ball of half the radius (the FCL geometry keeps the full one) the second."""
+    sphere = pytest.importorskip("swarmpc.obstacles.sphere")
+    pytest.importorskip("fcl")
+
+    class Steep(sphere.Sphere):
+        @staticmethod
+        def sdf(px, py, pz, prm):
+            dx, dy, dz = px - prm[0], py - prm[1], pz - prm[2]
+            return 2.0 * (sqrt(dx * dx + dy * dy + dz * dz) - prm[3])
+
+    class Far(sphere.Sphere):
+        @staticmethod
+        def sdf(px, py, pz, prm):
+            dx, dy, dz = px - prm[0], py - prm[1], pz - prm[2]
+            return sqrt(dx * dx + dy * dy + dz * dz) - 0.5 * prm[3]
+
+    with pytest.raises(ContractError) as exc:
+        check_obstacle(Steep)
+    assert [f.split(":")[0] for f in exc.value.failures] == [
+        "sdf is not 1-Lipschitz",
+        "sdf exceeds the distance to fcl_geometry()",
+    ]
+    with pytest.raises(ContractError) as exc:
+        check_obstacle(Far)
+    (failure,) = exc.value.failures
+    assert failure.startswith("sdf exceeds the distance to fcl_geometry()")
+    assert failure.endswith("or a lower bound of it)")
+
+
 def test_check_solver_on_a_toy_problem():
     problems = [pf.FakeProblem(), pf.FakeProblem(control_horizon=1, n_u=3)]
     assert check_solver(pf.GoodSolver, problems=problems) is None

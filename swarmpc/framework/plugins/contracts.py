@@ -60,6 +60,15 @@ CONTRACT_DT = 0.5
 #: number of random points of the obstacle SDF agreement check
 N_SDF_POINTS = 50
 
+#: slack of the 1-Lipschitz check of an obstacle's sdf: |f(p) - f(q)| <= (1 + rtol) |p - q|
+#: + atol (the regularised norms of :mod:`swarmpc.framework.core.geometry` bend a distance by
+#: at most 1e-7 m)
+LIPSCHITZ_RTOL, LIPSCHITZ_ATOL = 1e-6, 1e-6
+
+#: how far (m) the sdf may exceed FCL's distance to the obstacle's own geometry
+#: (``fcl_geometry()``; FCL's GJK narrow phase of general convex shapes is good to ~1e-6 m)
+SDF_FCL_ATOL = 1e-4
+
 
 class ContractError(PluginError):
     """A plugin violates its contract.
@@ -822,6 +831,10 @@ def check_obstacle(
                         f"sdf ({backend}) disagrees with numpy beyond {BACKEND_RTOL:g} "
                         f"relative on points around the obstacle: {_worst(got, want)}",
                     )
+            c.run(
+                "sdf (numpy) on point pairs",
+                lambda: _check_sdf_lipschitz(c, f_np, prm, pts, np.random.default_rng(1)),
+            )
             for shape in ((5, 3), (2, 5, 3)):
                 p = pts[: int(np.prod(shape[:-1]))].reshape(shape)
                 d = c.run(f"signed_distance(points {shape})", lambda p=p: obj.signed_distance(p))
@@ -837,11 +850,47 @@ def check_obstacle(
                             f"signed_distance(points {shape}) differs from sdf: "
                             f"{_worst(d.ravel(), want[: d.size])}",
                         )
-    _check_fcl(c, obj)
+    _check_fcl(c, obj, pts)
     c.raise_if_failed(plugin, "obstacle")
 
 
-def _check_fcl(c: _Collector, obj: Obstacle) -> None:
+def _check_sdf_lipschitz(
+    c: _Collector, f_np: Callable, prm: np.ndarray, pts: np.ndarray, rng: np.random.Generator
+) -> None:
+    """The sdf changes by at most the distance moved (it is 1-Lipschitz): on every pair of the
+    points around the obstacle and from each of them along 8 random directions by 0.05, 0.5
+    and 2 m. The continuous clearance rows and ``swarmpc verify`` bound the signed distance
+    between two samples with this property, and the search skips the steps it clears; a
+    steeper function (a distance scaled up, an algebraic distance) would let a UAV through an
+    obstacle between two samples that every row holds."""
+
+    def sdf(p: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(np.asarray(f_np(p[:, 0], p[:, 1], p[:, 2], prm), float), len(p))
+
+    f = sdf(pts)
+    a, b = np.triu_indices(len(pts), 1)
+    p, q, dp = pts[a], pts[b], np.abs(f[a] - f[b])
+    dirs = rng.standard_normal((len(pts), 8, 3))
+    dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+    for step in (0.05, 0.5, 2.0):
+        moved = (pts[:, None, :] + step * dirs).reshape(-1, 3)
+        base = np.repeat(pts, 8, axis=0)
+        p, q = np.vstack([p, base]), np.vstack([q, moved])
+        dp = np.concatenate([dp, np.abs(np.repeat(f, 8) - sdf(moved))])
+    dist = np.linalg.norm(p - q, axis=1)
+    excess = dp - ((1.0 + LIPSCHITZ_RTOL) * dist + LIPSCHITZ_ATOL)
+    i = int(np.argmax(excess))
+    c.check(
+        bool(excess[i] <= 0.0),
+        "sdf is not 1-Lipschitz: it changes by "
+        f"{dp[i]:.6g} m between {np.round(p[i], 4).tolist()} and {np.round(q[i], 4).tolist()}, "
+        f"{dist[i]:.6g} m apart; the continuous clearance rows and verify bound the distance "
+        "between two samples by the distance moved (return a signed distance, or a "
+        "1-Lipschitz lower bound of it)",
+    )
+
+
+def _check_fcl(c: _Collector, obj: Obstacle, pts: np.ndarray | None = None) -> None:
     try:
         import fcl  # noqa: F401  # deferred: python-fcl (heavy)
     except ImportError as exc:
@@ -866,6 +915,30 @@ def _check_fcl(c: _Collector, obj: Obstacle) -> None:
         "fcl_geometry() must return a piece or a list of pieces, each (geometry, translation "
         f"(3,)) or (geometry, rotation (3, 3), translation (3,)): {problem}",
     )
+    if problem or pts is None:
+        return
+    # the planner's geometry may be more cautious than FCL's, never less: the sdf at most the
+    # distance FCL measures outside, and not positive where FCL finds the point inside
+    d_fcl = c.run("fcl_signed_distance(points around the obstacle)", lambda: _fcl_sd(obj, pts))
+    sd = c.run("signed_distance(points around the obstacle)", lambda: obj.signed_distance(pts))
+    if d_fcl is None or sd is None:
+        return
+    sd = np.asarray(sd, dtype=float).reshape(-1)
+    excess = sd - (np.maximum(d_fcl, 0.0) + SDF_FCL_ATOL)
+    i = int(np.argmax(excess))
+    c.check(
+        bool(excess[i] <= 0.0),
+        f"sdf exceeds the distance to fcl_geometry(): {sd[i]:.6g} m against FCL's "
+        f"{d_fcl[i]:.6g} m at {np.round(pts[i], 4).tolist()}; the planner would think the UAV "
+        "farther from the obstacle than it is (the sdf must be the signed distance to the "
+        "geometry, or a lower bound of it)",
+    )
+
+
+def _fcl_sd(obj: Obstacle, pts: np.ndarray) -> np.ndarray:
+    from swarmpc.obstacles.fcl_geometry import fcl_signed_distance
+
+    return np.asarray(fcl_signed_distance(obj, pts), dtype=float).reshape(-1)
 
 
 # --- solvers --------------------------------------------------------------------------------
