@@ -42,7 +42,7 @@ from swarmpc.framework.core.mathops import namespace, specialise
 from swarmpc.framework.core.protocols import MotionModel, Obstacle, Solver, SolveResult
 from swarmpc.framework.core.settings import MPCSettings
 from swarmpc.framework.plugins.contract_instances import contract_problems
-from swarmpc.obstacles.fcl_geometry import fcl_pieces
+from swarmpc.obstacles.fcl_geometry import fcl_pieces, fcl_signed_distance
 from swarmpc.obstacles.sphere import Sphere
 
 __all__ = ["ContractError", "ContractWarning", "check_model", "check_obstacle", "check_solver"]
@@ -936,8 +936,6 @@ def _check_fcl(c: _Collector, obj: Obstacle, pts: np.ndarray | None = None) -> N
 
 
 def _fcl_sd(obj: Obstacle, pts: np.ndarray) -> np.ndarray:
-    from swarmpc.obstacles.fcl_geometry import fcl_signed_distance
-
     return np.asarray(fcl_signed_distance(obj, pts), dtype=float).reshape(-1)
 
 
