@@ -643,6 +643,11 @@ def _check_model_backends(
 # --- obstacles ------------------------------------------------------------------------------
 
 
+def _sdf_values(f_np: Callable, prm: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The numpy sdf on points ``p`` (n, 3), as n floats (a constant sdf broadcast)."""
+    return np.broadcast_to(np.asarray(f_np(p[:, 0], p[:, 1], p[:, 2], prm), float), len(p))
+
+
 def _sdf_points(f_np: Callable, prm: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """``N_SDF_POINTS`` points (n, 3) around the obstacle: near its surface and inside/outside.
 
@@ -653,7 +658,7 @@ def _sdf_points(f_np: Callable, prm: np.ndarray, rng: np.random.Generator) -> np
     """
 
     def sdf(p: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(np.asarray(f_np(p[:, 0], p[:, 1], p[:, 2], prm), float), len(p))
+        return _sdf_values(f_np, prm, p)
 
     scale = max(10.0, 2.0 * float(np.max(np.abs(prm))) if prm.size else 10.0)
     seeds = [np.zeros(3)] + [prm[i : i + 3] for i in range(max(len(prm) - 2, 0))]
@@ -850,7 +855,7 @@ def check_obstacle(
                             f"signed_distance(points {shape}) differs from sdf: "
                             f"{_worst(d.ravel(), want[: d.size])}",
                         )
-    _check_fcl(c, obj, pts)
+    _check_fcl(c, obj, pts, want if pts is not None else None)
     c.raise_if_failed(plugin, "obstacle")
 
 
@@ -864,19 +869,16 @@ def _check_sdf_lipschitz(
     steeper function (a distance scaled up, an algebraic distance) would let a UAV through an
     obstacle between two samples that every row holds."""
 
-    def sdf(p: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(np.asarray(f_np(p[:, 0], p[:, 1], p[:, 2], prm), float), len(p))
-
-    f = sdf(pts)
+    f = _sdf_values(f_np, prm, pts)
     a, b = np.triu_indices(len(pts), 1)
     p, q, dp = pts[a], pts[b], np.abs(f[a] - f[b])
     dirs = rng.standard_normal((len(pts), 8, 3))
     dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+    base, f_base = np.repeat(pts, 8, axis=0), np.repeat(f, 8)
     for step in (0.05, 0.5, 2.0):
         moved = (pts[:, None, :] + step * dirs).reshape(-1, 3)
-        base = np.repeat(pts, 8, axis=0)
         p, q = np.vstack([p, base]), np.vstack([q, moved])
-        dp = np.concatenate([dp, np.abs(np.repeat(f, 8) - sdf(moved))])
+        dp = np.concatenate([dp, np.abs(f_base - _sdf_values(f_np, prm, moved))])
     dist = np.linalg.norm(p - q, axis=1)
     excess = dp - ((1.0 + LIPSCHITZ_RTOL) * dist + LIPSCHITZ_ATOL)
     i = int(np.argmax(excess))
@@ -890,7 +892,11 @@ def _check_sdf_lipschitz(
     )
 
 
-def _check_fcl(c: _Collector, obj: Obstacle, pts: np.ndarray | None = None) -> None:
+def _check_fcl(
+    c: _Collector, obj: Obstacle, pts: np.ndarray | None = None, sd: np.ndarray | None = None
+) -> None:
+    """``fcl_geometry()`` returns well-formed pieces; given points ``pts`` and the sdf's values
+    ``sd`` there, the sdf never exceeds FCL's distance to those pieces."""
     try:
         import fcl  # noqa: F401  # deferred: python-fcl (heavy)
     except ImportError as exc:
@@ -915,15 +921,22 @@ def _check_fcl(c: _Collector, obj: Obstacle, pts: np.ndarray | None = None) -> N
         "fcl_geometry() must return a piece or a list of pieces, each (geometry, translation "
         f"(3,)) or (geometry, rotation (3, 3), translation (3,)): {problem}",
     )
-    if problem or pts is None:
+    if (
+        problem
+        or pts is None
+        or sd is None
+        or sd.shape != (len(pts),)
+        or not np.all(np.isfinite(sd))
+    ):
         return
     # the planner's geometry may be more cautious than FCL's, never less: the sdf at most the
     # distance FCL measures outside, and not positive where FCL finds the point inside
-    d_fcl = c.run("fcl_signed_distance(points around the obstacle)", lambda: _fcl_sd(obj, pts))
-    sd = c.run("signed_distance(points around the obstacle)", lambda: obj.signed_distance(pts))
-    if d_fcl is None or sd is None:
+    d_fcl = c.run(
+        "fcl_signed_distance(points around the obstacle)",
+        lambda: np.asarray(fcl_signed_distance(obj, pts), dtype=float).reshape(-1),
+    )
+    if d_fcl is None:
         return
-    sd = np.asarray(sd, dtype=float).reshape(-1)
     excess = sd - (np.maximum(d_fcl, 0.0) + SDF_FCL_ATOL)
     i = int(np.argmax(excess))
     c.check(
@@ -933,10 +946,6 @@ def _check_fcl(c: _Collector, obj: Obstacle, pts: np.ndarray | None = None) -> N
         "farther from the obstacle than it is (the sdf must be the signed distance to the "
         "geometry, or a lower bound of it)",
     )
-
-
-def _fcl_sd(obj: Obstacle, pts: np.ndarray) -> np.ndarray:
-    return np.asarray(fcl_signed_distance(obj, pts), dtype=float).reshape(-1)
 
 
 # --- solvers --------------------------------------------------------------------------------
