@@ -25,6 +25,8 @@ from swarmpc.obstacles.groups import ObstacleGroups, group_obstacles
 from swarmpc.obstacles.sphere import Sphere
 from swarmpc.obstacles.wall import MAX_OPENINGS, Wall
 
+pytestmark = pytest.mark.long(seconds=25)
+
 SETTINGS = MPCSettings()  # R^p = 2 m, d^d = 105 m
 RP = SETTINGS.protection_radius
 
@@ -169,7 +171,14 @@ def test_wall_sdf_against_fcl_outside_and_brute_force(name):
     solid = wall_solid(w, grid[:, 0], grid[:, 1], grid[:, 2])
     near = np.abs(q[:, 1]) <= t + 1.5
     d_solid = cKDTree(grid[solid]).query(q[near])[0]
-    d_free = cKDTree(grid[~solid]).query(q[near])[0]
+    # a point inside is at most t deep and the grid holds a free point within h sqrt(3) of
+    # its nearest surface point, so its nearest free grid point lies in the solid's box grown
+    # by r: the same answers as from the whole free grid, from a tree of a fraction of its size
+    r = t + h * math.sqrt(3.0)
+    ga, gb, gz = grid.T
+    grown = (ga >= -r) & (ga <= L + r) & (np.abs(gb) <= t + r)
+    grown &= (gz >= w.z_min - r) & (gz <= w.z_max + r)
+    d_free = cKDTree(grid[~solid & grown]).query(q[near])[0]
     brute = np.where(inside[near], -d_free, d_solid)
     # a grid point of the right class lies within h sqrt(3) of the true nearest point
     np.testing.assert_allclose(sd[near], brute, rtol=0, atol=h * math.sqrt(3.0) + 1e-6)

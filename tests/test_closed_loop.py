@@ -13,6 +13,8 @@ from swarmpc.framework.analysis.results import TRAJECTORY_COLUMNS, write_results
 from swarmpc.framework.control.simulator import simulate
 from swarmpc.framework.io.scenario import load_scenario
 
+pytestmark = pytest.mark.long(seconds=100)
+
 TAU = 0.5
 
 

@@ -21,6 +21,8 @@ from swarmpc.framework.mission.faults import (
     held_margin,
 )
 
+pytestmark = pytest.mark.long(seconds=19)
+
 SHORT = ["scenario.duration_s=4"]
 
 

@@ -14,6 +14,8 @@ from swarmpc.framework.io.scenario import load_scenario, scenario_from_dict, sce
 from swarmpc.obstacles.cylinder import Cylinder
 from swarmpc.obstacles.sphere import Sphere
 
+pytestmark = pytest.mark.long(seconds=11)
+
 
 def _truth_clearance(sc, run):
     """Independent distances to the moving obstacles at every sample (analytic, in the test)."""

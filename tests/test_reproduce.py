@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from swarmpc.cli import main
 from swarmpc.validation.reproduce import PAPER, campaign_claims, flight_claims
+
+pytestmark = pytest.mark.long(seconds=18)
 
 
 def summary(**over):
@@ -97,6 +101,10 @@ def test_the_command_writes_report_md_and_reproduce_json(tmp_path, capsys):
             "reproduce",
             "--set",
             "scenario.duration_s=4",
+            # the hard rows on N_p only (the paper's own setting): the validation's IPOPT
+            # reference is ~3x cheaper, and the report's form is what is checked here
+            "--set",
+            "mpc.safety_horizon=0",
             "--seeds",
             "1",
             "--every",

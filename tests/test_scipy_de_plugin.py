@@ -6,7 +6,8 @@ install --no-deps --target <tmp>/site`` (without build isolation when this inter
 setuptools can build a wheel by itself, as in ``tests/test_box_plugin.py``). Everything that
 needs the entry point runs in one fresh interpreter with ``PYTHONPATH=<site>`` prepended, so
 the registry of this test process is not changed: discovery, ``check_solver``, seeding, and the
-same-instance comparison against APCMPIO on the instances of a 3 s paper run. The option
+same-instance comparison against APCMPIO on the instances of a 3 s paper run (hard rows on
+N_p only, ``mpc.safety_horizon = 0``, to keep the IPOPT reference cheap). The option
 checks import the installed module in this process.
 """
 
@@ -27,10 +28,13 @@ from plugin_install import env_with, imported_from, install
 
 from swarmpc.framework.core.errors import ConfigurationError
 
-pytestmark = pytest.mark.skipif(
-    importlib.util.find_spec("pip") is None,
-    reason="pip is not available in this interpreter: the plugin cannot be installed",
-)
+pytestmark = [
+    pytest.mark.long(seconds=22),
+    pytest.mark.skipif(
+        importlib.util.find_spec("pip") is None,
+        reason="pip is not available in this interpreter: the plugin cannot be installed",
+    ),
+]
 
 PLUGIN_DIR = Path(__file__).resolve().parents[1] / "examples" / "scipy_de_solver"
 
@@ -62,8 +66,11 @@ RUN = textwrap.dedent(
             "U": [r.U.tolist() for r in res], "fun": [r.fun for r in res],
             "nfev": res[0].nfev, "nit": res[0].nit,
         })
+    # the hard rows on N_p only: the multi-start IPOPT reference of every instance is then ~3x
+    # cheaper, and the plugin solves the same kind of problem
     instances, _ = record_instances(
-        load_scenario(None, overrides=["scenario.duration_s=3"]), every=2
+        load_scenario(None, overrides=["scenario.duration_s=3", "mpc.safety_horizon=0"]),
+        every=2,
     )
     # the seeds as the population holds them: decode(encode(plan)), clipped to the box
     out["seeds"] = []

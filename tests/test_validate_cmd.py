@@ -20,12 +20,21 @@ from swarmpc.validation.closed_loop import TIME_COLUMNS, run_closed_loop
 from swarmpc.validation.executors import make_executor
 from swarmpc.validation.report import pairwise_wins
 
+pytestmark = pytest.mark.long(seconds=60)
+
 SHORT = "scenario.duration_s=4"  # 8 steps of the paper scenario
+# the hard rows on N_p only (the paper's own setting): each multi-start IPOPT reference solve is
+# ~3x cheaper than with the 9 s safety horizon; the command's files, figures and numbers do not
+# depend on it (the shipped problem is validated in tests/test_validation.py)
+ROWS = "mpc.safety_horizon=0"
+OVERRIDES = [SHORT, ROWS]
 SOLVERS = ("apcmpio", "pso", "ipopt")
 ARGS = [
     "validate",
     "--set",
     SHORT,
+    "--set",
+    ROWS,
     "--seeds",
     "2",
     "--every",
@@ -56,14 +65,34 @@ def time_free(path: Path) -> list[dict[str, str]]:
     return [{k: v for k, v in r.items() if k not in drop} for r in read_csv(path)]
 
 
+# The equivalence tests (executors, --skip-closed-loop, the library call) compare two runs of
+# the same configuration, so they keep only the step k = 0 (12 instances instead of 24).
+SMALL_ARGS = [
+    ("8" if prev == "--every" else a) for prev, a in zip(["", *ARGS[:-1]], ARGS, strict=True)
+]
+
+
 def run_cli(out: Path, *extra: str) -> int:
     return main([*ARGS, *extra, "--out", str(out)])
+
+
+def run_small(out: Path, *extra: str) -> int:
+    """The CLI on the small configuration."""
+    return main([*SMALL_ARGS, *extra, "--out", str(out)])
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("validate") / "serial"
     assert run_cli(out) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_report(tmp_path_factory) -> Path:
+    """The small configuration in this process, the reference of the equivalence tests."""
+    out = tmp_path_factory.mktemp("validate") / "small"
+    assert run_small(out) == 0
     return out
 
 
@@ -80,7 +109,7 @@ def test_report_directory_has_every_file(report, capsys):
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     assert set(links) == set(PNGS)
     # the command that produced it, and the issue's targets next to the measured values
-    assert f"--solvers {','.join(SOLVERS)} --seeds 2 --every 4 --set {SHORT}" in text
+    assert f"--solvers {','.join(SOLVERS)} --seeds 2 --every 4 --set {SHORT} --set {ROWS}" in text
     assert "apcmpio: median gap <= 0.5 %" in text
     assert "| apcmpio | 24 |" in text  # 2 kept steps x 6 UAVs x (xy, z)
 
@@ -140,7 +169,7 @@ def test_closed_loop_figures_equal_a_separate_simulate(report):
     rows = {(r["solver"], int(r["seed"])): r for r in read_csv(report / "closed_loop.csv")}
     assert set(rows) == {(s, k) for s in SOLVERS for k in (0, 1)}
     steps = read_csv(report / "closed_loop_steps.csv")
-    sc = load_scenario(None, [SHORT])
+    sc = load_scenario(None, OVERRIDES)
     # pso seed 1 ran as a task; apcmpio seed 0 is the recording run, reused
     for solver, seed in (("pso", 1), ("apcmpio", 0)):
         run = simulate(sc, solver_name=solver, seed=seed)
@@ -188,27 +217,27 @@ def test_report_states_the_fig22_ordering_of_the_measured_means(report):
         assert "ordering of the paper's Fig. 22 does **not** hold: pso" in text
 
 
-def test_skip_closed_loop_writes_the_same_instance_part_only(report, tmp_path, capsys):
-    assert run_cli(tmp_path, "--skip-closed-loop") == 0
+def test_skip_closed_loop_writes_the_same_instance_part_only(small_report, tmp_path, capsys):
+    assert run_small(tmp_path, "--skip-closed-loop") == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0] == f"validation report: {tmp_path / 'report.md'}"
     assert any(line.split()[:1] == ["apcmpio"] for line in out.splitlines())
-    assert time_free(tmp_path / "instances.csv") == time_free(report / "instances.csv")
+    assert time_free(tmp_path / "instances.csv") == time_free(small_report / "instances.csv")
     assert not (tmp_path / "closed_loop.csv").exists()
     doc = json.loads((tmp_path / "validation.json").read_text())
     assert doc["closed_loop"]["seeds"] == [] and doc["closed_loop"]["solvers"] == {}
     assert "Skipped (`--skip-closed-loop`)" in (tmp_path / "report.md").read_text()
 
 
-def test_a_script_calling_the_library_gets_the_cli_report(report, tmp_path):
+def test_a_script_calling_the_library_gets_the_cli_report(small_report, tmp_path):
     """``swarmpc.validation.validate`` is what the CLI runs: the same rows for the same
     scenario, solvers and steps (the same-instance part here), and the returned document is
     the file it wrote."""
     from swarmpc.validation import validate
 
-    sc = load_scenario(None, [SHORT])
-    doc = validate(sc, solvers=SOLVERS, every=4, closed_loop=False, out=tmp_path)
-    assert time_free(tmp_path / "instances.csv") == time_free(report / "instances.csv")
+    sc = load_scenario(None, OVERRIDES)
+    doc = validate(sc, solvers=SOLVERS, every=8, closed_loop=False, out=tmp_path)
+    assert time_free(tmp_path / "instances.csv") == time_free(small_report / "instances.csv")
     assert doc == json.loads((tmp_path / "validation.json").read_text())
     assert doc["closed_loop"]["solvers"] == {}
     with pytest.raises(ConfigurationError, match=r"^seeds: must be an integer >= 1, got 0$"):
@@ -220,17 +249,17 @@ def test_a_script_calling_the_library_gets_the_cli_report(report, tmp_path):
 # --- executors ------------------------------------------------------------------------------
 
 
-def test_two_worker_processes_give_the_same_rows(report, tmp_path):
-    assert run_cli(tmp_path, "--workers", "2") == 0
+def test_two_worker_processes_give_the_same_rows(small_report, tmp_path):
+    assert run_small(tmp_path, "--workers", "2") == 0
     for name in CSVS[:3]:
-        assert time_free(tmp_path / name) == time_free(report / name), name
+        assert time_free(tmp_path / name) == time_free(small_report / name), name
 
 
-def test_dask_local_cluster_gives_the_same_rows(report, tmp_path):
+def test_dask_local_cluster_gives_the_same_rows(small_report, tmp_path):
     pytest.importorskip("distributed", reason="Dask (distributed) is not installed")
-    assert run_cli(tmp_path, "--scheduler", "local") == 0
+    assert run_small(tmp_path, "--scheduler", "local") == 0
     for name in CSVS[:3]:
-        assert time_free(tmp_path / name) == time_free(report / name), name
+        assert time_free(tmp_path / name) == time_free(small_report / name), name
 
 
 def test_dask_worker_processes_run_the_same_closed_loops():

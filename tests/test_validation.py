@@ -19,6 +19,8 @@ from swarmpc.validation.instances import (
 )
 from swarmpc.validation.same_instance import REFERENCE, compare, replay_solver, summarise
 
+pytestmark = pytest.mark.long(seconds=30)
+
 DURATION = 6.0  # s: 12 steps of the paper scenario
 
 
