@@ -19,7 +19,7 @@ from swarmpc.validation.instances import (
 )
 from swarmpc.validation.same_instance import REFERENCE, compare, replay_solver, summarise
 
-pytestmark = pytest.mark.long(seconds=30)
+pytestmark = pytest.mark.long(seconds=25)
 
 DURATION = 6.0  # s: 12 steps of the paper scenario
 
@@ -86,10 +86,16 @@ def test_bad_every_is_a_configuration_error():
         record_instances(sc, every=0)
 
 
-def test_gaps_against_the_multistart_ipopt_reference(recorded):
+@pytest.fixture(scope="module")
+def compared(recorded):
+    """Every 12th recorded instance re-solved by APCMPIO, IPOPT and the multi-start reference."""
     _, insts, _ = recorded
     sub = insts[:: max(1, len(insts) // 12)]
-    rows = compare(sub, ["apcmpio", "ipopt"])
+    return sub, compare(sub, ["apcmpio", "ipopt"])
+
+
+def test_gaps_against_the_multistart_ipopt_reference(compared):
+    sub, rows = compared
     assert len(rows) == 3 * len(sub)
     for inst in sub:
         mine = {r["solver"]: r for r in rows if r["instance"] == inst.index}
@@ -137,10 +143,8 @@ def test_the_fixed_cost_part_does_not_move_with_the_free_controls(recorded):
     assert len(parts) >= 2
 
 
-def test_gap_is_measured_against_the_free_part(recorded):
-    _, insts, _ = recorded
-    sub = insts[:: max(1, len(insts) // 6)]
-    rows = compare(sub, ["pso"])
+def test_gap_is_measured_against_the_free_part(compared):
+    _, rows = compared
     for r in rows:
         if not np.isfinite(r["gap"]):
             continue
@@ -153,9 +157,10 @@ def test_gap_is_measured_against_the_free_part(recorded):
         )
     summary = summarise(rows)
     assert summary["gap_denominator"] == "free"
-    assert summary["pso"]["n_gaps"] == sum(
-        1 for r in rows if r["solver"] == "pso" and np.isfinite(r["gap"])
-    )
+    for name in ("apcmpio", "ipopt"):
+        assert summary[name]["n_gaps"] == sum(
+            1 for r in rows if r["solver"] == name and np.isfinite(r["gap"])
+        )
 
 
 def test_same_rows_in_a_process_pool_as_in_process(recorded):
