@@ -118,3 +118,24 @@ def test_the_cli_prints_the_vocabulary_message_in_one_line(capsys):
     assert main(["run", "--set", "mpc.semi_order=zxy", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "did you mean 'z_xy'?" in err
+
+
+def test_the_scenarios_solver_options_are_not_dropped_silently_for_another_solver(caplog):
+    """``swarmpc run --solver pso`` on a scenario whose [solver] is apcmpio with options: the
+    options are APCMPIO's and PSO runs with its defaults, and the log says so and how to give
+    PSO options; the scenario's own solver takes them without a word."""
+    import logging
+
+    from swarmpc.framework.control.simulator import simulate
+    from swarmpc.framework.io.scenario import load_scenario
+
+    sc = load_scenario(None, ["scenario.duration_s=0.5", "solver.options.population=10"])
+    with caplog.at_level(logging.WARNING, logger="swarmpc.framework.control.simulator"):
+        other = simulate(sc, solver_name="pso")
+    assert "solver.options (population) are for solver 'apcmpio' (solver.name)" in caplog.text
+    assert "'pso', which runs with its defaults; set solver.name=pso" in caplog.text
+    assert other.solver_name == "pso"
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="swarmpc.framework.control.simulator"):
+        simulate(sc)
+    assert "solver.options" not in caplog.text

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import pickle
 from concurrent.futures import ProcessPoolExecutor
 
@@ -198,3 +199,49 @@ def test_hybrid_rejects_unknown_stage_options():
         make_solver("apcmpio+ipopt", {"ipopt": {"max_iterations": 3}})
     with pytest.raises(ConfigurationError, match="solver.options.apcmpio"):
         make_solver("apcmpio+ipopt", {"apcmpio": 5})
+
+
+def test_the_scenarios_solver_options_reach_the_replayed_instances(recorded, tmp_path):
+    """A scenario that tunes its solver (``[solver.options]``) is validated with those
+    options on the recorded instances too, as in its closed loop; the other solvers keep
+    their defaults."""
+    from swarmpc.solvers.pio_family import APCMPIO
+    from swarmpc.validation import validate
+
+    _, insts, _ = recorded
+    sub = insts[:2]
+    tuned = {"apcmpio": {"population": 12, "iterations_phase1": 8}}
+    rows = compare(sub, ["apcmpio", "pso"], options=tuned)
+    default = compare(sub, ["apcmpio", "pso"])
+    for inst in sub:
+        mine = {r["solver"]: r for r in rows if r["instance"] == inst.index}
+        plain = {r["solver"]: r for r in default if r["instance"] == inst.index}
+        direct = APCMPIO(population=12, iterations_phase1=8).solve(
+            inst.problem, inst.warm_start, np.random.default_rng([0, inst.index, 0])
+        )
+        assert mine["apcmpio"]["cost"] == direct.fun
+        assert _time_free([mine["pso"]]) == _time_free([plain["pso"]])
+    assert [r["cost"] for r in rows if r["solver"] == "apcmpio"] != [
+        r["cost"] for r in default if r["solver"] == "apcmpio"
+    ]
+    # and through the campaign (rows on N_p only, to keep its IPOPT reference cheap): the
+    # scenario's options are the ones its instances are solved with
+    sc = load_scenario(
+        None,
+        [
+            "scenario.duration_s=0.5",
+            "mpc.safety_horizon=0",
+            "solver.options.population=12",
+            "solver.options.iterations_phase1=8",
+        ],
+    )
+    validate(sc, solvers=["apcmpio"], every=1, closed_loop=False, out=tmp_path)
+    with open(tmp_path / "instances.csv", newline="") as fh:
+        got = [float(r["cost"]) for r in csv.DictReader(fh) if r["solver"] == "apcmpio"]
+    again, _ = record_instances(sc, every=1)
+    solver = APCMPIO(population=12, iterations_phase1=8)
+    want = [
+        solver.solve(i.problem, i.warm_start, np.random.default_rng([0, i.index, 0])).fun
+        for i in again
+    ]
+    assert got == want

@@ -88,21 +88,25 @@ def same_instances(
     *,
     prime: bool = False,
     progress: Progress | None = None,
+    options: dict[str, dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """:func:`~swarmpc.validation.same_instance.compare` of recorded instances, in chunks
     (for progress; the rows do not depend on the chunking).
 
     ``prime``: solve the first instance in this process before the pool starts, so that
-    forked workers inherit every solver's compiled kernels.
+    forked workers inherit every solver's compiled kernels. ``options``: per solver name
+    (:func:`~swarmpc.validation.same_instance.solve_instance`).
     """
     rows: list[dict[str, Any]] = []
     start = 0
     if prime and instances:
-        rows += compare(instances[:1], solvers)
+        rows += compare(instances[:1], solvers, options=options)
         start = 1
     size = max(1, math.ceil(len(instances) / PROGRESS_CHUNKS))
     for i in range(start, len(instances), size):
-        rows += compare(instances[i : i + size], solvers, executor=executor, chunksize=1)
+        rows += compare(
+            instances[i : i + size], solvers, executor=executor, chunksize=1, options=options
+        )
         if progress is not None:
             n = min(i + size, len(instances))
             progress(f"same instances: {n}/{len(instances)} re-solved")
@@ -189,7 +193,11 @@ def validate(
             f"{len(insts)} instances; re-solving with {', '.join(names)} and the "
             f"multi-start IPOPT reference ({where})"
         )
-        rows = same_instances(insts, names, ex, prime=inherits_parent_state(ex), progress=say)
+        # the scenario's [solver.options] go to its own solver, as in the closed loop
+        opts = {scenario.solver_name: dict(scenario.solver_options)}
+        rows = same_instances(
+            insts, names, ex, prime=inherits_parent_state(ex), progress=say, options=opts
+        )
     if closed_loop:
         total = len(names) * n_seeds
         done = [len(known)]

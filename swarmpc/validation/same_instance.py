@@ -33,7 +33,7 @@ and every random draw is seeded by (seed, instance index, solver position).
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
@@ -50,15 +50,18 @@ REFERENCE = "reference"
 _SOLVERS: dict[tuple, Solver] = {}
 
 
-def replay_solver(name: str) -> Solver:
-    """The registered solver ``name`` configured for instance replay (cached per process).
+def replay_solver(name: str, options: Mapping[str, Any] | None = None) -> Solver:
+    """The registered solver ``name`` with ``options`` configured for instance replay (cached
+    per process and options).
 
     IPOPT's multiplier warm start carries state from one solve of a UAV to the next in the
     closed loop; replayed instances are independent, so it is switched off.
     """
-    key = ("solver", name)
+    opts = dict(options or {})
+    key = ("solver", name, repr(sorted(opts.items())))
     if key not in _SOLVERS:
-        opts = {"warm_start_multipliers": False} if name == "ipopt" else {}
+        if name == "ipopt":
+            opts["warm_start_multipliers"] = False
         _SOLVERS[key] = make_solver(name, opts)
     return _SOLVERS[key]
 
@@ -104,7 +107,11 @@ def _row(inst: Instance, solver: str, res: Any) -> dict[str, Any]:
 
 
 def solve_instance(
-    inst: Instance, solver_names: Sequence[str], seed: int = 0, gap_epsilon: float = 1e-6
+    inst: Instance,
+    solver_names: Sequence[str],
+    seed: int = 0,
+    gap_epsilon: float = 1e-6,
+    options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """Solve one instance with every solver and the reference; rows with gaps filled in.
 
@@ -118,6 +125,10 @@ def solve_instance(
         Seed of the random draws (with the instance index and the solver position).
     gap_epsilon
         Floor of the gaps' denominators.
+    options
+        Options per solver name (e.g. the scenario's ``[solver.options]`` for its
+        ``solver.name``, as the closed loop uses them); a solver not named here runs with its
+        defaults.
 
     Returns
     -------
@@ -130,7 +141,7 @@ def solve_instance(
     rows, plans = [], [inst.warm_start, p.hold_plan()]
     for j, name in enumerate(solver_names):
         rng = np.random.default_rng([seed, inst.index, j])
-        res = replay_solver(name).solve(p, inst.warm_start, rng)
+        res = replay_solver(name, (options or {}).get(name)).solve(p, inst.warm_start, rng)
         rows.append(_row(inst, name, res))
         plans.append(res.U)
     ref = reference_solver(p.feasibility_tolerance)
@@ -160,13 +171,18 @@ def compare(
     seed: int = 0,
     executor: Executor | None = None,
     chunksize: int = 8,
+    options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """Rows of :func:`solve_instance` over all ``instances`` (in instance order).
 
     ``executor``: any :class:`concurrent.futures.Executor` (process pool, Dask's
-    ``client.get_executor()``); None runs in this process.
+    ``client.get_executor()``); None runs in this process. ``options``: per solver name, as
+    in :func:`solve_instance`.
     """
-    task = functools.partial(solve_instance, solver_names=tuple(solver_names), seed=seed)
+    opts = {k: dict(v) for k, v in (options or {}).items()}
+    task = functools.partial(
+        solve_instance, solver_names=tuple(solver_names), seed=seed, options=opts or None
+    )
     insts = list(instances)
     if executor is None:
         parts = map(task, insts)

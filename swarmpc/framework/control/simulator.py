@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from collections.abc import Callable
 from typing import Any
@@ -15,6 +16,8 @@ from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.protocols import Solver
 from swarmpc.framework.core.registry import solvers
 from swarmpc.framework.mission.formation import desired_states
+
+log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
@@ -117,6 +120,18 @@ def simulate(
     name = solver_name or (solver.name if solver is not None else sc.solver_name)
     if solver is None:
         opts = sc.solver_options if name == sc.solver_name else {}
+        if name != sc.solver_name and sc.solver_options:
+            # the scenario's options belong to its own solver: never applied to another one,
+            # and never dropped without a word
+            log.warning(
+                "solver.options (%s) are for solver '%s' (solver.name), not for '%s', which "
+                "runs with its defaults; set solver.name=%s to give '%s' options",
+                ", ".join(sorted(sc.solver_options)),
+                sc.solver_name,
+                name,
+                name,
+                name,
+            )
         solver = make_solver(name, opts)
     seed = sc.seed if seed is None else int(seed)
     model, dt, n, K = sc.model, sc.dt, sc.n_uav, sc.n_steps
