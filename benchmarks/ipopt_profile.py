@@ -16,14 +16,12 @@ iterations and the return statuses.
 
 Variants: ``shipped`` (the defaults), ``former`` (IPOPT's own acceptable termination, no
 relaxed rows, multipliers not used to initialise: the solver before 2026-12-23),
-``limited-memory`` (the defaults with IPOPT's quasi-Newton Hessian), ``stall-1e-6`` (the
-defaults with the stall rule's objective change at 1e-6 relative, the default before
-2026-12-24's sixth sitting).
+``limited-memory`` (the defaults with IPOPT's quasi-Newton Hessian).
 
 Usage::
 
     python benchmarks/ipopt_profile.py [--every 40] [--closed-loop 10]
-        [--variants shipped,former,limited-memory,stall-1e-6]
+        [--variants shipped,former,limited-memory]
 """
 
 from __future__ import annotations
@@ -50,9 +48,6 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
         {"ipopt.acceptable_constr_viol_tol": 1e-2},
     ),
     "limited-memory": ({}, {"ipopt.hessian_approximation": "limited-memory"}),
-    # the stall rule with the objective held to 1e-6 relative (the default before 2026-12-24's
-    # sixth sitting): an oscillation of a few 1e-6 at a kink runs to max_iter
-    "stall-1e-6": ({"acceptable_obj_change_tol": 1e-6}, {}),
 }
 #: IPOPT's timers reported (``nlpsol.stats()`` keys)
 TIMERS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",

@@ -84,15 +84,9 @@ class IpoptSolver(Solver):
         first 20 s of the paper run with IPOPT's own acceptable defaults,
         :data:`IPOPT_ACCEPTABLE_DEFAULTS`: 17 of 240 solves ran to 200 iterations, among
         them one with the objective constant to 8 digits from the 31st and one oscillating
-        in the 7th digit at mu = 1e-4; 3 of 240 with the rule at an objective change of
-        1e-6; ``python benchmarks/ipopt_profile.py --closed-loop 20``). The objective change
-        is 1e-5 since 2026-12-24: at 1e-6, 14 of the 1200 calls of the whole paper mission ran
-        to 200 iterations, oscillating at a kink by a few 1e-6 relative (UAV5 at t = 4 s:
-        23.74465-23.74475 from the 10th iteration on, 2.1 s); at 1e-5 that call ends after
-        14 iterations at 23.744657303 against 23.744657088 after 200, and 1 of 1200 calls
-        reaches ``max_iter`` (``python benchmarks/ipopt_profile.py --closed-loop 100
-        --variants shipped,stall-1e-6``). ``acceptable_iter = 0`` switches acceptable
-        termination off.
+        in the 7th digit at mu = 1e-4; 3 of 240 with the shipped rule;
+        ``python benchmarks/ipopt_profile.py --closed-loop 20``).
+        ``acceptable_iter = 0`` switches acceptable termination off.
     relax_tolerated_rows
         Rows that the warm start breaks by less than the problem's feasibility tolerance
         (together at most a quarter of it) are handed to IPOPT with the warm start's value as
@@ -140,7 +134,7 @@ class IpoptSolver(Solver):
     max_structures: int = 24
     acceptable_iter: int = 5
     acceptable_tol: float = 1.0
-    acceptable_obj_change_tol: float = 1e-5
+    acceptable_obj_change_tol: float = 1e-6
     acceptable_compl_inf_tol: float = 1e-3
     relax_tolerated_rows: bool = True
     warm_start_init_point: bool = True
