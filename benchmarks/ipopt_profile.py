@@ -16,12 +16,13 @@ iterations and the return statuses.
 
 Variants: ``shipped`` (the defaults), ``former`` (IPOPT's own acceptable termination, no
 relaxed rows, multipliers not used to initialise: the solver before 2026-12-23),
-``limited-memory`` (the defaults with IPOPT's quasi-Newton Hessian).
+``limited-memory`` (the defaults with IPOPT's quasi-Newton Hessian), ``stall-1e-5`` (the
+defaults with the stall rule's objective change at 1e-5 relative: tried, not kept).
 
 Usage::
 
     python benchmarks/ipopt_profile.py [--every 40] [--closed-loop 10]
-        [--variants shipped,former,limited-memory]
+        [--variants shipped,former,limited-memory,stall-1e-5]
 """
 
 from __future__ import annotations
@@ -48,6 +49,9 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
         {"ipopt.acceptable_constr_viol_tol": 1e-2},
     ),
     "limited-memory": ({}, {"ipopt.hessian_approximation": "limited-memory"}),
+    # the stall rule with the objective held to 1e-5 relative: tried on 2026-12-24 and not
+    # kept (IpoptSolver's docstring)
+    "stall-1e-5": ({"acceptable_obj_change_tol": 1e-5}, {}),
 }
 #: IPOPT's timers reported (``nlpsol.stats()`` keys)
 TIMERS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",

@@ -85,7 +85,12 @@ class IpoptSolver(Solver):
         :data:`IPOPT_ACCEPTABLE_DEFAULTS`: 17 of 240 solves ran to 200 iterations, among
         them one with the objective constant to 8 digits from the 31st and one oscillating
         in the 7th digit at mu = 1e-4; 3 of 240 with the shipped rule;
-        ``python benchmarks/ipopt_profile.py --closed-loop 20``).
+        ``python benchmarks/ipopt_profile.py --closed-loop 20``). Over the whole paper
+        mission 14 of 1200 calls still run to 200 iterations, oscillating at a kink by a few
+        1e-6 of the objective; an objective change of 1e-5 ends them (1 of 1200, the mission
+        0.82x the time) but was not kept: with it IPOPT stopped the point mass of
+        ``paper_double_integrator`` in front of mountain area 2 for good (final formation
+        error 364 m against 0.002 m; README, "Performance").
         ``acceptable_iter = 0`` switches acceptable termination off.
     relax_tolerated_rows
         Rows that the warm start breaks by less than the problem's feasibility tolerance
