@@ -29,20 +29,27 @@ SHORT = "scenario.duration_s=4"  # 8 steps of the paper scenario
 ROWS = "mpc.safety_horizon=0"
 OVERRIDES = [SHORT, ROWS]
 SOLVERS = ("apcmpio", "pso", "ipopt")
-ARGS = [
-    "validate",
-    "--set",
-    SHORT,
-    "--set",
-    ROWS,
-    "--seeds",
-    "2",
-    "--every",
-    "4",
-    "--solvers",
-    ",".join(SOLVERS),
-    "--quiet",
-]
+
+
+def validate_args(every: int) -> list[str]:
+    """The command line of the module's validation runs, keeping every ``every``-th step."""
+    return [
+        "validate",
+        "--set",
+        SHORT,
+        "--set",
+        ROWS,
+        "--seeds",
+        "2",
+        "--every",
+        str(every),
+        "--solvers",
+        ",".join(SOLVERS),
+        "--quiet",
+    ]
+
+
+ARGS = validate_args(4)
 PNGS = (
     "gap_distribution.png",
     "objective_per_step.png",
@@ -67,9 +74,7 @@ def time_free(path: Path) -> list[dict[str, str]]:
 
 # The equivalence tests (executors, --skip-closed-loop, the library call) compare two runs of
 # the same configuration, so they keep only the step k = 0 (12 instances instead of 24).
-SMALL_ARGS = [
-    ("8" if prev == "--every" else a) for prev, a in zip(["", *ARGS[:-1]], ARGS, strict=True)
-]
+SMALL_ARGS = validate_args(8)
 
 
 def run_cli(out: Path, *extra: str) -> int:

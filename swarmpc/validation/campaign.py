@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -88,7 +88,7 @@ def same_instances(
     *,
     prime: bool = False,
     progress: Progress | None = None,
-    options: dict[str, dict[str, Any]] | None = None,
+    options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """:func:`~swarmpc.validation.same_instance.compare` of recorded instances, in chunks
     (for progress; the rows do not depend on the chunking).
@@ -194,7 +194,7 @@ def validate(
             f"multi-start IPOPT reference ({where})"
         )
         # the scenario's [solver.options] go to its own solver, as in the closed loop
-        opts = {scenario.solver_name: dict(scenario.solver_options)}
+        opts = {scenario.solver_name: scenario.solver_options}
         rows = same_instances(
             insts, names, ex, prime=inherits_parent_state(ex), progress=say, options=opts
         )

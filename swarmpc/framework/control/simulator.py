@@ -120,7 +120,7 @@ def simulate(
     name = solver_name or (solver.name if solver is not None else sc.solver_name)
     if solver is None:
         opts = sc.solver_options if name == sc.solver_name else {}
-        if name != sc.solver_name and sc.solver_options:
+        if not opts and sc.solver_options:
             # the scenario's options belong to its own solver: never applied to another one,
             # and never dropped without a word
             log.warning(

@@ -811,12 +811,14 @@ def check_obstacle(
     pts = c.run(
         "sdf (numpy) on a point cloud", lambda: _sdf_points(f_np, prm, np.random.default_rng(0))
     )
+    samples = None  # (points, the sdf's values there) once the values are well-formed
     if pts is not None:
         want = np.asarray(f_np(pts[:, 0], pts[:, 1], pts[:, 2], prm), dtype=float)
         if c.check(
             want.shape == (len(pts),) and bool(np.all(np.isfinite(want))),
             f"sdf (numpy) on arrays of {len(pts)} points must return {len(pts)} finite values",
         ):
+            samples = (pts, want)
 
             def numba_values() -> np.ndarray:
                 f = specialise(cls.sdf, "numba")
@@ -838,7 +840,7 @@ def check_obstacle(
                     )
             c.run(
                 "sdf (numpy) on point pairs",
-                lambda: _check_sdf_lipschitz(c, f_np, prm, pts, np.random.default_rng(1)),
+                lambda: _check_sdf_lipschitz(c, f_np, prm, pts, want, np.random.default_rng(1)),
             )
             for shape in ((5, 3), (2, 5, 3)):
                 p = pts[: int(np.prod(shape[:-1]))].reshape(shape)
@@ -855,21 +857,24 @@ def check_obstacle(
                             f"signed_distance(points {shape}) differs from sdf: "
                             f"{_worst(d.ravel(), want[: d.size])}",
                         )
-    _check_fcl(c, obj, pts, want if pts is not None else None)
+    _check_fcl(c, obj, samples)
     c.raise_if_failed(plugin, "obstacle")
 
 
 def _check_sdf_lipschitz(
-    c: _Collector, f_np: Callable, prm: np.ndarray, pts: np.ndarray, rng: np.random.Generator
+    c: _Collector,
+    f_np: Callable,
+    prm: np.ndarray,
+    pts: np.ndarray,
+    f: np.ndarray,
+    rng: np.random.Generator,
 ) -> None:
     """The sdf changes by at most the distance moved (it is 1-Lipschitz): on every pair of the
     points around the obstacle and from each of them along 8 random directions by 0.05, 0.5
     and 2 m. The continuous clearance rows and ``swarmpc verify`` bound the signed distance
     between two samples with this property, and the search skips the steps it clears; a
     steeper function (a distance scaled up, an algebraic distance) would let a UAV through an
-    obstacle between two samples that every row holds."""
-
-    f = _sdf_values(f_np, prm, pts)
+    obstacle between two samples that every row holds. ``f``: the sdf's values on ``pts``."""
     a, b = np.triu_indices(len(pts), 1)
     p, q, dp = pts[a], pts[b], np.abs(f[a] - f[b])
     dirs = rng.standard_normal((len(pts), 8, 3))
@@ -893,10 +898,10 @@ def _check_sdf_lipschitz(
 
 
 def _check_fcl(
-    c: _Collector, obj: Obstacle, pts: np.ndarray | None = None, sd: np.ndarray | None = None
+    c: _Collector, obj: Obstacle, samples: tuple[np.ndarray, np.ndarray] | None = None
 ) -> None:
-    """``fcl_geometry()`` returns well-formed pieces; given points ``pts`` and the sdf's values
-    ``sd`` there, the sdf never exceeds FCL's distance to those pieces."""
+    """``fcl_geometry()`` returns well-formed pieces; given ``samples`` (points (n, 3), the
+    sdf's values there (n,)), the sdf never exceeds FCL's distance to those pieces."""
     try:
         import fcl  # noqa: F401  # deferred: python-fcl (heavy)
     except ImportError as exc:
@@ -921,14 +926,9 @@ def _check_fcl(
         "fcl_geometry() must return a piece or a list of pieces, each (geometry, translation "
         f"(3,)) or (geometry, rotation (3, 3), translation (3,)): {problem}",
     )
-    if (
-        problem
-        or pts is None
-        or sd is None
-        or sd.shape != (len(pts),)
-        or not np.all(np.isfinite(sd))
-    ):
+    if problem or samples is None:
         return
+    pts, sd = samples
     # the planner's geometry may be more cautious than FCL's, never less: the sdf at most the
     # distance FCL measures outside, and not positive where FCL finds the point inside
     d_fcl = c.run(
