@@ -502,6 +502,15 @@ def _show_paper(capsys) -> str:
     return out
 
 
+def test_cli_show_of_a_file_points_to_check(capsys, tmp_path):
+    f = tmp_path / "mine.toml"
+    f.write_text(PAPER)
+    assert main(["scenario", "show", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "scenario show" in err[0] and f"swarmpc check {f}" in err[0] and "paper" in err[0]
+
+
 def test_cli_show_edit_check_negative_radius(capsys, tmp_path):
     text = _show_paper(capsys)
     f = tmp_path / "paper.toml"

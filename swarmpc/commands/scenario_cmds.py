@@ -18,6 +18,7 @@ from swarmpc.framework.io.scenario import (
     shipped_scenarios,
     summary,
 )
+from swarmpc.framework.io.shipped import is_shipped_name
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -135,7 +136,14 @@ def cmd_scenario(args: argparse.Namespace) -> int:
             print(f"{name:<{width}}  {_description(name)}".rstrip())
         return 0
     if command == "show":
-        sys.stdout.write(shipped_scenario_text(getattr(args, "name", None) or "paper"))
+        name = getattr(args, "name", None) or "paper"
+        if not is_shipped_name(name):  # a file: `show` prints shipped scenarios only
+            raise ConfigurationError(
+                f"prints a shipped scenario (allowed: {', '.join(shipped_scenarios())}), "
+                f"not a file; `swarmpc check {name}` validates and summarises a scenario file",
+                "scenario show",
+            )
+        sys.stdout.write(shipped_scenario_text(name))
         return 0
     if command == "generate":
         return _generate(args)
