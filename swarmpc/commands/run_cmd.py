@@ -101,6 +101,11 @@ def summary_line(summary: Mapping[str, Any], out: Path | str) -> str:
         f"safety layer: {sl.get('manoeuvres', 0)} manoeuvres, "
         f"{sl.get('uncertified', 0)} uncertified steps"
     )
+    hold = summary.get("leader_hold")
+    if hold and hold.get("t_hold_s") is not None:
+        layer += f"; leader held on a circle from t = {hold['t_hold_s']:g} s (path blocked)"
+    elif hold:
+        layer += f"; leader's path blocked at t = {hold['t_blocked_s']:g} s, no holding circle"
     verdict = (
         "CERTIFIED"
         if cert["certified"]

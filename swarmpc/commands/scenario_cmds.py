@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from swarmpc.framework.control.uav_controller import reference_rows
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.io.courses import generate_course_text
 from swarmpc.framework.io.generator import generate_scenario_text
@@ -19,6 +20,7 @@ from swarmpc.framework.io.scenario import (
     summary,
 )
 from swarmpc.framework.io.shipped import is_shipped_name
+from swarmpc.framework.mission.holding import leader_states
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -41,6 +43,11 @@ def cmd_check(args: argparse.Namespace) -> int:
     """
     scenario = load_scenario(getattr(args, "scenario", None), getattr(args, "set", None) or ())
     print(summary(scenario))
+    # the blocked-path rule, as the closed loop will apply it (mpc.blocked_reference)
+    rows = reference_rows(scenario.mpc, scenario.model, scenario.dt)
+    _, hold = leader_states(scenario, scenario.n_steps + rows)
+    if hold is not None:
+        print(f"note: {hold.describe()}")
     print("ok: the scenario is valid")
     return 0
 

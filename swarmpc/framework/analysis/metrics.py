@@ -102,6 +102,9 @@ class RunMetrics:
         UAV-steps by solver status and by fallback of the chain.
     communication
         The channel statistics of a faulty link (None: perfect links).
+    leader_hold
+        What the blocked-path rule did (:class:`swarmpc.framework.mission.holding.LeaderHold`
+        as a dict; None: the leader's path is not blocked, or the rule is off).
     """
 
     safety: SafetyFigures
@@ -125,6 +128,7 @@ class RunMetrics:
     status_counts: dict[str, int]
     fallback_counts: dict[str, int]
     communication: Any = None
+    leader_hold: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The metrics as ``summary.json`` holds them: flat, the safety figures after
@@ -312,6 +316,7 @@ def run_metrics(run: Any) -> RunMetrics:
         status_counts=statuses,
         fallback_counts=fallbacks,
         communication=getattr(run, "comm", None),
+        leader_hold=hold.to_dict() if (hold := getattr(run, "leader_hold", None)) else None,
     )
 
 

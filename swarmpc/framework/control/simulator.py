@@ -16,6 +16,7 @@ from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.protocols import Solver
 from swarmpc.framework.core.registry import solvers
 from swarmpc.framework.mission.formation import desired_states
+from swarmpc.framework.mission.holding import LeaderHold, leader_states
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +76,9 @@ class RunResult:
     #: communication statistics of a run with faults: plans sent and lost
     comm: dict | None = None
     safety: list = dataclasses.field(default_factory=list)
+    #: what the blocked-path rule did (swarmpc.framework.mission.holding; None: the
+    #: leader's path is not blocked, or the rule is off)
+    leader_hold: LeaderHold | None = None
 
 
 def make_solver(name: str, options: dict[str, Any] | None = None) -> Solver:
@@ -149,9 +153,11 @@ def simulate(
     )
     # the MPC uses hmax + 1 rows; walls and groups look further ahead (reference_rows)
     rows = reference_rows(sc.mpc, model, dt)
-    leader = sc.leader.states(K + rows)
-    times_all = dt * np.arange(K + rows)
-    offsets = sc.formation.offsets_over(times_all)  # (T, n, 3)
+    # the leader's path, held on a circle before a structure it runs into (mpc.blocked_reference)
+    leader, hold = leader_states(sc, K + rows)
+    if hold is not None:
+        log.warning("%s", hold.describe())
+    offsets = sc.formation.offsets_over(dt * np.arange(K + rows))  # (T, n, 3)
     des = desired_states(leader, offsets)  # (T, n, 4)
     nx, nu = model.n_x, model.n_u
     res = RunResult(
@@ -171,6 +177,7 @@ def simulate(
         status=[],
         fallback=[],
         active=[],
+        leader_hold=hold,
     )
     res.states[0] = sc.initial_states
     t_start = time.perf_counter()

@@ -184,6 +184,27 @@ class MPCSettings:
         independent, so ``--workers`` threads solve them in parallel with identical results.
         The first step (no plan broadcast yet) is sequential. Not combined with ``[faults]``
         (whose channel delays the plans itself).
+    blocked_reference
+        What the virtual leader does when its path runs into a structure (not in the paper,
+        whose paths are all passable; :mod:`swarmpc.framework.mission.holding`): ``"hold"``
+        (default) leaves the path before a static box or wall that it would meet within R^p,
+        or before the workspace's side, for a holding circle that the whole formation fits
+        in, clear of every static obstacle, and flies it to the end; ``"off"`` flies the path
+        as given. A path that is not blocked is flown as given either way.
+    hold_yaw_rate_degps
+        The leader's yaw rate on its holding circle (deg/s; default 8, within the paper's
+        10 deg/s rate limit of Table 5 with room for the slots' corrections).
+    hold_slot_speed_mps
+        The speed (m/s) of the innermost formation slot on the holding circle (default 5,
+        the paper's v_min of Table 5): the circle's radius is the formation's radius plus
+        this speed over the yaw rate.
+    hold_search_width_m
+        How far (m) a way past a structure that the leader's path runs into is sought before
+        the path is taken for a dead end: within this distance (horizontally) of the part of
+        the path from this distance before the structure to this distance after it (default
+        70 m: an opening, a way over or round the structure within reach is used by the
+        paper's terms and the groups' rules; a way farther off, such as flying back out of a
+        box canyon and round it, is not found by the MPC either).
     """
 
     horizon_long: int = 6
@@ -224,6 +245,10 @@ class MPCSettings:
     warm_start_projection: bool = True
     coordination: Literal["sequential", "synchronous"] = "sequential"
     semi_order: Literal["xy_z", "z_xy", "leap_z_first", "xy_z_xy"] = "z_xy"
+    blocked_reference: Literal["hold", "off"] = "hold"
+    hold_yaw_rate_degps: float = 8.0
+    hold_slot_speed_mps: float = 5.0
+    hold_search_width_m: float = 70.0
 
     def __post_init__(self) -> None:
         for name in ("horizon_long", "horizon_short", "control_horizon"):
@@ -294,6 +319,7 @@ class MPCSettings:
             "hazard_order": HAZARD_ORDERS,
             "coordination": ("sequential", "synchronous"),
             "semi_order": ("xy_z", "z_xy", "leap_z_first", "xy_z_xy"),
+            "blocked_reference": ("hold", "off"),
         }
         for name, allowed in choices.items():
             check_choice(getattr(self, name), f"mpc.{name}", allowed)
@@ -304,6 +330,29 @@ class MPCSettings:
                 "mpc.safety_repair_solver",
             )
         check_flag(self.warm_start_projection, "mpc.warm_start_projection")
+        check_number(
+            self.hold_yaw_rate_degps,
+            "mpc.hold_yaw_rate_degps",
+            lo=0.0,
+            hi=90.0,
+            strict_lo=True,
+            why="deg/s; the leader's turn rate on its holding circle",
+        )
+        check_number(
+            self.hold_slot_speed_mps,
+            "mpc.hold_slot_speed_mps",
+            lo=0.0,
+            strict_lo=True,
+            why="m/s; the innermost slot's speed on the holding circle",
+        )
+        check_number(
+            self.hold_search_width_m,
+            "mpc.hold_search_width_m",
+            lo=0.0,
+            hi=1000.0,
+            strict_lo=True,
+            why="m; how far from the leader's path a way past a structure is sought",
+        )
         check_number(
             self.intrusion_floor,
             "mpc.intrusion_floor",
