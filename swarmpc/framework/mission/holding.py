@@ -13,27 +13,30 @@ and flies it for the rest of the mission, so the formation circles together in f
 The rule (``mpc.blocked_reference = "hold"``, the default; ``"off"``: the path as given)
 -----------------------------------------------------------------------------------------
 1. **Blocked.** The leader's path (every sample the controller sees, the reference rows
-   included) meets a structure at the first sample where the leader's position lies within
-   R^p of a static box or wall (the kinds that are grouped into structures,
+   included) meets a structure where the leader, on the straight segment between two
+   samples (tested every :data:`SUBSTEP_M` m), first comes within R^p of a static box or
+   wall (the kinds that are grouped into structures,
    :data:`swarmpc.obstacles.groups.GROUPABLE`). It is *blocked* there when it is a dead end
    (:func:`dead_end`): no way for a UAV, keeping R^p from every static obstacle and the
    workspace's sides, joins the path before the structure to the path after it within
-   ``mpc.hold_search_width_m`` of the path (an opening, a way over or round the structure
-   within reach is used by the paper's terms and the groups' rules, and is not a dead end).
-   The paper's spheres, cylinders and hemispheres, plugin kinds and moving obstacles never
-   block: the paper's own terms (eqs. 12-18) take the formation round or over them.
+   ``mpc.hold_search_width_m`` of the path near the structure (an opening, a way over or
+   round the structure within reach is used by the paper's terms and the groups' rules, and
+   is not a dead end). The paper's spheres, cylinders and hemispheres, plugin kinds and
+   moving obstacles never block: the paper's own terms (eqs. 12-18) take the formation round
+   or over them.
 2. **The circle.** The leader holds at yaw rate ``w = mpc.hold_yaw_rate_degps`` on a circle
-   of radius ``R = rho_f + mpc.hold_slot_speed_mps / w``, where rho_f is the largest distance
-   of a formation slot from the leader from then on, at speed ``w R``: the innermost slot then
-   moves at ``hold_slot_speed_mps`` or faster (the paper's v_min = 5 m/s by default, so no
-   UAV is asked to fly slower than it can) and every slot turns at ``w`` (8 deg/s by default,
-   within the paper's 10 deg/s). The circle leaves the path tangentially at a sample k_h: the
-   latest sample before the blocked one from which the leader's circle, integrated sample by
-   sample like a leader segment (eq. 3's kinematics), puts every formation slot (eq. 6) at
-   least ``R^p + h / 2`` (h: the longest step of a slot) from every static obstacle of any
-   kind and from the workspace's sides at every sample (signed distances, which are
-   1-Lipschitz: every slot then keeps R^p along every step of the circle). Both turning
-   directions are tried; the one with the larger smallest clearance is flown (right on a tie).
+   of radius ``R = rho_f + mpc.hold_slot_speed_mps / w``, where rho_f is the largest
+   horizontal distance of a formation slot from the leader from then on, at speed ``w R``:
+   the innermost slot then moves at ``hold_slot_speed_mps`` or faster (the paper's v_min =
+   5 m/s by default, so no UAV is asked to fly slower than it can) and every slot turns at
+   ``w`` (8 deg/s by default, within the paper's 10 deg/s). The circle leaves the path
+   tangentially at a sample k_h: the latest sample before the blocked one from which the
+   leader's circle, integrated sample by sample like a leader segment (eq. 3's kinematics),
+   puts every formation slot (eq. 6) at least ``R^p + h / 2`` (h: the longest step of a
+   slot) from every static obstacle of any kind and from the workspace's sides at every
+   sample (signed distances, which are 1-Lipschitz: every slot then keeps R^p along every
+   step of the circle). Both turning directions are tried; the one with the larger smallest
+   clearance is flown (right on a tie).
 3. **No circle fits** before the blocked sample: the path is flown as given, and the run says
    so (a warning and ``summary.json``'s ``leader_hold``).
 
