@@ -187,10 +187,12 @@ class MPCSettings:
     blocked_reference
         What the virtual leader does when its path runs into a structure (not in the paper,
         whose paths are all passable; :mod:`swarmpc.framework.mission.holding`): ``"hold"``
-        (default) leaves the path before a static box or wall that it would meet within R^p,
-        or before the workspace's side, for a holding circle that the whole formation fits
-        in, clear of every static obstacle, and flies it to the end; ``"off"`` flies the path
-        as given. A path that is not blocked is flown as given either way.
+        (default): when the path comes within R^p of a static box or wall with no way past it
+        within ``hold_search_width_m`` (a dead end), the leader leaves it before the
+        structure for a holding circle that the whole formation fits in, clear of every
+        static obstacle and the workspace's sides, and flies that circle to the end;
+        ``"off"`` flies the path as given. A path that is not blocked is flown as given
+        either way.
     hold_yaw_rate_degps
         The leader's yaw rate on its holding circle (deg/s; default 8, within the paper's
         10 deg/s rate limit of Table 5 with room for the slots' corrections).

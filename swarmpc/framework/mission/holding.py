@@ -2,7 +2,7 @@
 
 The paper's reference (section 2.3, Table 3) is a pre-planned path, and every course of the
 paper is passable along it. A user's reference may not be: it can run into a wall without an
-opening, into the back of a box canyon, or out of the workspace. The UAVs of the paper's model
+opening, or into the back of a box canyon. The UAVs of the paper's model
 cannot stop (v_min = 5 m/s) and turn at most 10 deg/s, so a formation that follows such a
 reference to the structure is caught in a dead end that no finite safety horizon can see
 early enough (docs/safety.md, Limits: each UAV alone turns away into the others, or into a
@@ -61,6 +61,11 @@ __all__ = ["LeaderHold", "blocked_sample", "dead_end", "hold_leader", "leader_st
 # indices into the leader state [x, y, v, psi, z, lambda] (swarmpc.framework.mission.leader)
 _X, _Y, _V, _PSI, _Z, _LAMBDA = range(6)
 
+#: longest piece (m) of a leader step on which :func:`blocked_sample` tests the clearance
+SUBSTEP_M = 0.25
+#: most cells of the free-space grid of :func:`dead_end`
+MAX_CELLS = 8_000_000
+
 
 @dataclasses.dataclass(frozen=True)
 class LeaderHold:
@@ -71,7 +76,7 @@ class LeaderHold:
     t_blocked_s
         Time (s) of the first blocked sample of the given path.
     blocked_by
-        What blocks it: an obstacle's name, or ``"workspace"``.
+        The name of the structure (box or wall) that blocks it.
     t_hold_s
         Time (s) at which the leader leaves its path for the circle; None when no circle fits
         (the path is then flown as given).
@@ -187,6 +192,9 @@ def dead_end(
         r = workspace.row()
         lo = np.maximum(lo, r[0::2])
         hi = np.minimum(hi, r[1::2])
+    # cells of `cell` m, coarser for a very large region (at most MAX_CELLS; coarser cells
+    # err further towards free, so a dead end may be missed, never a way through closed)
+    cell = max(cell, float(np.prod(hi - lo) / MAX_CELLS) ** (1.0 / 3.0))
     shape = tuple(int(max(math.ceil((hi[i] - lo[i]) / cell), 1)) for i in range(3))
     free = _free_space(lo, shape, cell, obstacles, workspace, protection_radius)
     # only the cells within `width` of that part of the path (horizontally)
@@ -209,10 +217,6 @@ def dead_end(
 
     a, b = label_at(p[k_blocked - 1]), label_at(p[k_after])
     return not (a and b and a == b)
-
-
-#: longest piece (m) of a leader step on which :func:`blocked_sample` tests the clearance
-SUBSTEP_M = 0.25
 
 
 def blocked_sample(
