@@ -10,10 +10,10 @@ import pytest
 from course_helpers import WINDOW_WALL, course
 
 from swarmpc.cli import main
+from swarmpc.framework.control.holding import leader_states
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.io.scenario import load_scenario
 from swarmpc.framework.mission.formation import desired_positions
-from swarmpc.framework.mission.holding import leader_states
 
 #: a 1 m thick wall across the whole workspace (x in [-120, 120] m) up to the ceiling, 150 m
 #: ahead of the course's start: no way through, over or round

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from swarmpc.framework.control.holding import leader_states
 from swarmpc.framework.control.uav_controller import reference_rows
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.io.courses import generate_course_text
@@ -20,7 +21,6 @@ from swarmpc.framework.io.scenario import (
     summary,
 )
 from swarmpc.framework.io.shipped import is_shipped_name
-from swarmpc.framework.mission.holding import leader_states
 
 if sys.version_info >= (3, 11):
     import tomllib

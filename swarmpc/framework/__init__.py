@@ -5,7 +5,7 @@ it (``tests/test_layering.py``):
 
 core: mathops, kernel, problem, protocols, geometry, settings, errors, lazy, compile_cache, registry
 mission: leader, formation, faults, workspace
-control: priority, exchange, uav_controller, controller, simulator
+control: priority, exchange, uav_controller, controller, holding, simulator
 io: scenario, sections, overrides, shipped, toml_writer, generator, courses/
 analysis: results, columns, metrics, certificate, recorded_flight, sampled_checks,
     continuous_checks, verify, figures, animation
@@ -43,7 +43,7 @@ ROOMS: dict[str, tuple[str, ...]] = {
         "settings",
     ),
     "mission": ("faults", "formation", "leader", "workspace"),
-    "control": ("controller", "exchange", "priority", "simulator", "uav_controller"),
+    "control": ("controller", "exchange", "holding", "priority", "simulator", "uav_controller"),
     "io": ("courses", "generator", "overrides", "scenario", "sections", "shipped", "toml_writer"),
     "analysis": (
         "animation",
@@ -66,6 +66,7 @@ _NEW = {
     "certificate",
     "continuous_checks",
     "exchange",
+    "holding",
     "overrides",
     "recorded_flight",
     "sampled_checks",

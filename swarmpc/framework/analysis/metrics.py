@@ -103,7 +103,7 @@ class RunMetrics:
     communication
         The channel statistics of a faulty link (None: perfect links).
     leader_hold
-        What the blocked-path rule did (:class:`swarmpc.framework.mission.holding.LeaderHold`
+        What the blocked-path rule did (:class:`swarmpc.framework.control.holding.LeaderHold`
         as a dict; None: the leader's path is not blocked, or the rule is off).
     """
 

@@ -11,12 +11,12 @@ from typing import Any
 import numpy as np
 
 from swarmpc.framework.control.controller import SwarmController, UAVRecord
+from swarmpc.framework.control.holding import LeaderHold, leader_states
 from swarmpc.framework.control.uav_controller import reference_rows
 from swarmpc.framework.core.errors import ConfigurationError
 from swarmpc.framework.core.protocols import Solver
 from swarmpc.framework.core.registry import solvers
 from swarmpc.framework.mission.formation import desired_states
-from swarmpc.framework.mission.holding import LeaderHold, leader_states
 
 log = logging.getLogger(__name__)
 
@@ -76,7 +76,7 @@ class RunResult:
     #: communication statistics of a run with faults: plans sent and lost
     comm: dict | None = None
     safety: list = dataclasses.field(default_factory=list)
-    #: what the blocked-path rule did (swarmpc.framework.mission.holding; None: the
+    #: what the blocked-path rule did (swarmpc.framework.control.holding; None: the
     #: leader's path is not blocked, or the rule is off)
     leader_hold: LeaderHold | None = None
 

@@ -186,7 +186,7 @@ class MPCSettings:
         (whose channel delays the plans itself).
     blocked_reference
         What the virtual leader does when its path runs into a structure (not in the paper,
-        whose paths are all passable; :mod:`swarmpc.framework.mission.holding`): ``"hold"``
+        whose paths are all passable; :mod:`swarmpc.framework.control.holding`): ``"hold"``
         (default): when the path comes within R^p of a static box or wall with no way past it
         within ``hold_search_width_m`` (a dead end), the leader leaves it before the
         structure for a holding circle that the whole formation fits in, clear of every

@@ -55,6 +55,7 @@ import numpy as np
 
 from swarmpc.framework.core.protocols import Obstacle
 from swarmpc.framework.mission.formation import desired_positions
+from swarmpc.obstacles.groups import GROUPABLE
 
 __all__ = ["LeaderHold", "blocked_sample", "dead_end", "hold_leader", "leader_states"]
 
@@ -123,8 +124,6 @@ class LeaderHold:
 
 
 def _structures(obstacles: Sequence[Obstacle]) -> list[Obstacle]:
-    from swarmpc.obstacles.groups import GROUPABLE
-
     return [o for o in obstacles if isinstance(o, GROUPABLE) and not o.moving]
 
 
