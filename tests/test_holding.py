@@ -35,8 +35,8 @@ def _dead_end(**kw):
 
 
 def _plan(sc):
-    n = sc.n_steps + 1
-    return leader_states(sc, n)
+    states, _, hold = leader_states(sc, sc.n_steps + 1)
+    return states, hold
 
 
 def test_a_dead_end_is_held_on_a_circle_whose_slots_keep_clear_of_the_wall():

@@ -45,7 +45,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(summary(scenario))
     # the blocked-path rule, as the closed loop will apply it (mpc.blocked_reference)
     rows = reference_rows(scenario.mpc, scenario.model, scenario.dt)
-    _, hold = leader_states(scenario, scenario.n_steps + rows)
+    *_, hold = leader_states(scenario, scenario.n_steps + rows)
     if hold is not None:
         print(f"note: {hold.describe()}")
     print("ok: the scenario is valid")

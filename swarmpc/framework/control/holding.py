@@ -127,6 +127,20 @@ def _structures(obstacles: Sequence[Obstacle]) -> list[Obstacle]:
     return [o for o in obstacles if isinstance(o, GROUPABLE) and not o.moving]
 
 
+def _static_clearance(
+    points: np.ndarray, obstacles: Sequence[Obstacle], workspace: Any
+) -> np.ndarray:
+    """Clearance (m) of points (..., 3) from the nearest static obstacle or workspace side,
+    shape (...): the smallest signed distance (inf when there is nothing to keep clear of)."""
+    out = np.full(np.shape(points)[:-1], np.inf)
+    for o in obstacles:
+        if not o.moving:
+            out = np.minimum(out, o.signed_distance(points))
+    if workspace is not None and workspace.bounded:
+        out = np.minimum(out, np.min(workspace.margins(points), axis=-1))
+    return out
+
+
 def _free_space(
     lo: np.ndarray,
     shape: tuple[int, int, int],
@@ -141,13 +155,7 @@ def _free_space(
     axes = [lo[i] + cell * (0.5 + np.arange(shape[i])) for i in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
     need = protection_radius - 0.5 * math.sqrt(3.0) * cell
-    free = np.ones(shape, dtype=bool)
-    for o in obstacles:
-        if not o.moving:
-            free &= np.asarray(o.signed_distance(grid)) >= need
-    if workspace is not None and workspace.bounded:
-        free &= np.all(workspace.margins(grid) >= need, axis=-1)
-    return free
+    return _static_clearance(grid, obstacles, workspace) >= need
 
 
 def dead_end(
@@ -246,10 +254,11 @@ def blocked_sample(
     structures = _structures(obstacles)
     if not structures or len(p) == 0:
         return None
-    hop = np.linalg.norm(np.diff(p, axis=0), axis=1) if len(p) > 1 else np.zeros(0)
-    pieces = max(int(math.ceil(float(hop.max(initial=0.0)) / SUBSTEP_M)), 1)
+    steps = np.diff(p, axis=0)  # (T - 1, 3)
+    longest = float(np.max(np.linalg.norm(steps, axis=1), initial=0.0))
+    pieces = max(int(math.ceil(longest / SUBSTEP_M)), 1)
     frac = np.arange(pieces) / pieces  # points of each step, its end excluded
-    pts = (p[:-1, None, :] + frac[None, :, None] * np.diff(p, axis=0)[:, None, :]).reshape(-1, 3)
+    pts = (p[:-1, None, :] + frac[None, :, None] * steps[:, None, :]).reshape(-1, 3)
     pts = np.vstack([pts, p[-1:]])  # (pieces (T - 1) + 1, 3)
     first: tuple[int, str] | None = None
     for o in structures:
@@ -264,19 +273,14 @@ def blocked_sample(
 def _circle(start: np.ndarray, n: int, speed: float, rate: float, dt: float) -> np.ndarray:
     """Leader states (n, 6) from ``start`` on, held at ``speed`` and yaw ``rate`` (rad/s),
     level: the sample-and-hold integration of a leader segment (leader module docstring)."""
-    out = np.empty((n, 6))
-    s = np.array(start, dtype=float)
-    s[_V], s[_LAMBDA] = speed, 0.0
-    out[0] = s
-    k = np.arange(n)
-    psi = s[_PSI] + rate * dt * k
+    x0, y0, psi0, z0 = (float(start[i]) for i in (_X, _Y, _PSI, _Z))
+    psi = psi0 + rate * dt * np.arange(n)
     step = speed * dt
-    out[:, _PSI] = psi
-    out[:, _V] = speed
-    out[:, _LAMBDA] = 0.0
-    out[:, _Z] = s[_Z]
-    out[1:, _X] = s[_X] + np.cumsum(step * np.sin(psi[:-1]))
-    out[1:, _Y] = s[_Y] + np.cumsum(step * np.cos(psi[:-1]))
+    out = np.empty((n, 6))
+    out[:, _PSI], out[:, _V], out[:, _Z], out[:, _LAMBDA] = psi, speed, z0, 0.0
+    out[0, _X], out[0, _Y] = x0, y0
+    out[1:, _X] = x0 + np.cumsum(step * np.sin(psi[:-1]))
+    out[1:, _Y] = y0 + np.cumsum(step * np.cos(psi[:-1]))
     return out
 
 
@@ -305,13 +309,7 @@ def _slot_clearance(
     if len(slots) > 1:
         step[:-1] = np.linalg.norm(np.diff(slots, axis=0), axis=2)
     half = 0.5 * float(step.max())
-    best = math.inf
-    for o in obstacles:
-        if not o.moving:
-            best = min(best, float(np.min(o.signed_distance(slots))))
-    if workspace is not None and workspace.bounded:
-        best = min(best, float(np.min(workspace.margins(slots))))
-    return best - half
+    return float(np.min(_static_clearance(slots, obstacles, workspace))) - half
 
 
 def hold_leader(
@@ -395,7 +393,7 @@ def hold_leader(
     return out, hold
 
 
-def leader_states(scenario: Any, n: int) -> tuple[np.ndarray, LeaderHold | None]:
+def leader_states(scenario: Any, n: int) -> tuple[np.ndarray, np.ndarray, LeaderHold | None]:
     """The first ``n`` leader states of ``scenario`` with the blocked-path rule applied.
 
     Parameters
@@ -408,11 +406,12 @@ def leader_states(scenario: Any, n: int) -> tuple[np.ndarray, LeaderHold | None]
 
     Returns
     -------
-    (ndarray, LeaderHold or None)
-        States ``[x, y, v, psi, z, lambda]`` (n, 6) and what the rule did
-        (:func:`hold_leader`).
+    (ndarray, ndarray, LeaderHold or None)
+        States ``[x, y, v, psi, z, lambda]`` (n, 6), the formation's slot offsets (n, n_uav,
+        3) (m, eq. 6) and what the rule did (:func:`hold_leader`).
     """
     sc = scenario
     offsets = sc.formation.offsets_over(sc.dt * np.arange(n))  # (n, n_uav, 3)
     workspace = getattr(sc, "workspace", None)
-    return hold_leader(sc.leader.states(n), sc.dt, sc.obstacles, workspace, sc.mpc, offsets)
+    states, hold = hold_leader(sc.leader.states(n), sc.dt, sc.obstacles, workspace, sc.mpc, offsets)
+    return states, offsets, hold

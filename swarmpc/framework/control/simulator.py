@@ -154,10 +154,9 @@ def simulate(
     # the MPC uses hmax + 1 rows; walls and groups look further ahead (reference_rows)
     rows = reference_rows(sc.mpc, model, dt)
     # the leader's path, held on a circle before a structure it runs into (mpc.blocked_reference)
-    leader, hold = leader_states(sc, K + rows)
+    leader, offsets, hold = leader_states(sc, K + rows)  # (T, 6), (T, n, 3)
     if hold is not None:
         log.warning("%s", hold.describe())
-    offsets = sc.formation.offsets_over(dt * np.arange(K + rows))  # (T, n, 3)
     des = desired_states(leader, offsets)  # (T, n, 4)
     nx, nu = model.n_x, model.n_u
     res = RunResult(
